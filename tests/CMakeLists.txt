@@ -1,0 +1,19 @@
+# All tests. Each folder registers its own ctest tests; vcan/ comes last because it collects the
+# AF_CAN test binaries the other folders declare (property PINARRAY_VCAN_TESTS) for the VM.
+include(GoogleTest)
+set_property(GLOBAL PROPERTY PINARRAY_VCAN_TESTS "")
+
+# pinarray_vcan_test(<target>): a test executable that needs AF_CAN. It runs natively through
+# ctest where vcan0 can be created, and always inside the vcan VM (tests/vcan/run.sh).
+function(pinarray_vcan_test target)
+  set_property(GLOBAL APPEND PROPERTY PINARRAY_VCAN_TESTS $<TARGET_FILE:${target}>)
+endfunction()
+
+foreach(sub protocol python daemon firmware planners sim tracker)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt)
+  add_subdirectory(vcan)
+endif()
