@@ -82,12 +82,14 @@ static inline int32_t pa_field_value(uint32_t bits, uint8_t width, uint8_t sgn) 
   return (int32_t)bits;
 }
 
-/* Fields 32 bits wide are unsigned bit patterns: full range, never clamped or rejected. */
-#define PA_IN_RANGE(v, w, lo, hi) ((w) >= 32 || ((v) >= (int32_t)(lo) && (v) <= (int32_t)(hi)))
+/* Unsigned fields 32 bits wide are bit patterns: full range, never clamped or rejected. */
+#define PA_FULL32(w, g) ((w) >= 32 && !(g))
+#define PA_IN_RANGE(v, w, g, lo, hi) \
+  (PA_FULL32(w, g) || ((v) >= (int32_t)(lo) && (v) <= (int32_t)(hi)))
 
 #define PA_X_GET(k, name, s, w, g, lo, hi, sc, u, doc)                        \
   m->f[PA_##k##_##name] = pa_field_value(pa_get_bits(fr->data, s, w), w, g); \
-  if (!PA_IN_RANGE(m->f[PA_##k##_##name], w, lo, hi)) bad = 1;
+  if (!PA_IN_RANGE(m->f[PA_##k##_##name], w, g, lo, hi)) bad = 1;
 #define PA_X_DECODE_CASE(k, fc, op, dlc, doc) \
   case PA_K_##k:                              \
     PA_FIELDS_##k(PA_X_GET) break;
@@ -154,7 +156,7 @@ int pa_decode(const pa_frame* fr, pa_msg* m) {
 #define PA_X_PUT(k, name, s, w, g, lo, hi, sc, u, doc)                        \
   {                                                                           \
     int32_t v = m->f[PA_##k##_##name];                                        \
-    if ((w) < 32) {                                                           \
+    if (!PA_FULL32(w, g)) {                                                   \
       if (v < (int32_t)(lo)) {                                                \
         v = (int32_t)(lo);                                                    \
         clamp |= (uint8_t)(1u << PA_##k##_##name);                            \

@@ -41,8 +41,8 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
   g->k_dct1d = pa_frac32(2u * n + 1u, 4u * total);
   g->k_dct_x = pa_frac32(2u * (uint32_t)x + 1u, 4u * (uint32_t)cols);
   g->k_dct_y = pa_frac32(2u * (uint32_t)y + 1u, 4u * (uint32_t)rows);
-  /* n / N of a turn in Q16; n < N <= 65536, so (n << 16) / N fits 32 bits. */
-  g->p_frac = (uint16_t)((pa_frac32(n, total) + 0x8000u) >> 16);
+  /* n / N of the period in Q32 (rounded): Gabor1D distances are exact to 2^-33 period. */
+  g->p_frac = pa_frac32(n, total);
   return 0;
 }
 
@@ -72,6 +72,20 @@ int16_t pa_gauss_q15(uint32_t x) {
  * anything at or beyond x = 4.0 is 0. dist < 2^16, mant < 2^9 for the callers. */
 static int16_t pa_gauss_scaled(uint32_t dist, uint16_t mant, int8_t sh) {
   uint32_t p = dist * (uint32_t)mant;
+  if (sh >= 0) {
+    if (p >= (((uint32_t)1u << 18) >> sh)) return 0;
+    return pa_gauss_q15(p << sh);
+  }
+  return pa_gauss_q15(p >> (uint8_t)(-sh));
+}
+
+/* Gaussian of a period-fraction distance ad (Q32) times M = mant * 2^(sh + 13 - 6):
+ * p = ad * mant / 2^9 keeps 7 fractional bits of x_Q16; then x_Q16 = p * 2^sh. */
+static int16_t pa_gauss_period(uint32_t ad, uint16_t mant, int8_t sh) {
+  uint32_t hi = ad >> 16, lo = ad & 0xFFFFu;
+  uint32_t p;
+  if (hi * mant >= ((uint32_t)1u << 24)) return 0;   /* x >= 2^(24+7-16+sh) >= 4 for sh >= -13 */
+  p = ((hi * mant) << 7) + ((lo * mant) >> 9);
   if (sh >= 0) {
     if (p >= (((uint32_t)1u << 18) >> sh)) return 0;
     return pa_gauss_q15(p << sh);
@@ -115,13 +129,16 @@ int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
       int16_t env = 32767;
       uint32_t phase;
       if (w != 0u) {
-        /* Distance to the atom in 2^-16 of the period, wrapped: the envelope is periodic. */
-        int16_t d = (int16_t)(uint16_t)(g->p_frac - (uint16_t)t->f[PA_T_GABOR1D_P]);
-        uint32_t d1 = (uint32_t)pa_absu16(d);
+        /* Distance to the atom as a fraction of the period in Q32: wrapping modulo 2^32 is the
+         * periodic envelope of eq. 3. x = dist * M with M = mant * 2^(e-6); in Q16 that is
+         * |d| * mant * 2^(e-22), computed from the 16-bit halves of |d| to stay in 32 bits
+         * while keeping 7 fractional bits until the final shift. */
+        uint32_t d = g->p_frac - ((uint32_t)t->f[PA_T_GABOR1D_P] << 16);
+        uint32_t ad = (d & 0x80000000u) ? (uint32_t)0u - d : d; /* <= 2^31 */
         uint16_t mant = (uint16_t)(256u + (w & 0xFFu));
-        int8_t sh = (int8_t)((int8_t)(w >> 8) - 6);
-        int32_t e = (int32_t)pa_gauss_scaled(d1, mant, sh) +
-                    pa_gauss_scaled(65536u - d1, mant, sh); /* nearest other image */
+        int8_t sh = (int8_t)((int8_t)(w >> 8) - 13);
+        int32_t e = (int32_t)pa_gauss_period(ad, mant, sh);
+        if (ad != 0u) e += pa_gauss_period((uint32_t)0u - ad, mant, sh); /* nearest other image */
         if (e == 0) return 0;
         env = (int16_t)(e > 32767 ? 32767 : e);
       }

@@ -28,7 +28,7 @@ typedef struct pa_geom {
   uint32_t k_dct1d;      /* (2n+1) / (4N) turns, Q32: phase of DCT1D term t is t * k_dct1d */
   uint32_t k_dct_x;      /* (2x+1) / (4 cols) turns, Q32 */
   uint32_t k_dct_y;      /* (2y+1) / (4 rows) turns, Q32 */
-  uint16_t p_frac;       /* n / N of the period, Q16: this module's Gabor1D position */
+  uint32_t p_frac;       /* n / N of the period, Q32: this module's Gabor1D position */
 } pa_geom;
 
 /* Returns 0, or -1 if x >= cols, y >= rows or a size is 0 or > 256 (g is then zeroed). */
