@@ -14,6 +14,7 @@ endif()
 
 option(PINARRAY_SANITIZE "Build an extra ASan/UBSan variant of the codec tests" ON)
 option(PINARRAY_FIRMWARE "Build the AVR firmware when avr-gcc is found" ON)
+set(PINARRAY_SKIP "" CACHE STRING "Parts to leave out of this build, e.g. \"planners;tests/vcan\"")
 
 include(GNUInstallDirs)
 include(CTest)
@@ -37,7 +38,7 @@ set(PINARRAY_PYTHON "${CMAKE_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH "Pytho
 add_subdirectory(firmware)
 add_subdirectory(lcmtypes)
 foreach(part planners daemon tools tests)
-  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt")
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt" AND NOT part IN_LIST PINARRAY_SKIP)
     add_subdirectory(${part})
   endif()
 endforeach()

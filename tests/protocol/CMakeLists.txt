@@ -1,5 +1,5 @@
 # Codec and term-evaluation tests of the shared frame layout (tests/protocol).
-add_executable(test_protocol test_codec.cpp test_term_eval.cpp)
+add_executable(test_protocol test_codec.cpp test_term_eval.cpp test_module_core.cpp)
 target_link_libraries(test_protocol PRIVATE pinarray::core GTest::gtest_main)
 target_compile_options(test_protocol PRIVATE ${PINARRAY_WARNINGS} -Wno-conversion)
 gtest_discover_tests(test_protocol DISCOVERY_TIMEOUT 60)
