@@ -17,3 +17,14 @@ endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/vcan/CMakeLists.txt AND NOT "tests/vcan" IN_LIST PINARRAY_SKIP)
   add_subdirectory(vcan)
 endif()
+
+# cmake --install works and installs what a user of the stack needs.
+set(PINARRAY_INSTALL_EXPECT include/pinarray/protocol.h include/pinarray/term_eval.h
+    include/pinarray/plan_t.hpp lib/libpinarray_core.a bin/pinarray-demo
+    share/pinarray/lcmtypes/pinarray_plan_t.lcm)
+if(TARGET pinarrayd)
+  list(APPEND PINARRAY_INSTALL_EXPECT bin/pinarrayd)
+endif()
+add_test(NAME install_tree
+         COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/install-test
+                 "-DEXPECT=${PINARRAY_INSTALL_EXPECT}" -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
