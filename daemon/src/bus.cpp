@@ -1,0 +1,31 @@
+// The shared part of every bus: the resend-on-ENOBUFS loop and the clocks.
+#include "bus.hpp"
+
+#include <time.h>  // clock_gettime, CLOCK_MONOTONIC
+
+namespace pinarrayd {
+
+int64_t mono_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+int64_t real_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+SendResult send_blocking(Bus& bus, const pa_frame& f, int64_t deadline_ns) {
+  for (;;) {
+    const SendResult r = bus.try_send(f);
+    if (r != SendResult::WouldBlock) return r;
+    if (!bus.wait_writable(deadline_ns)) {
+      if (bus.state() == BusState::Down) return SendResult::Down;
+      if (mono_ns() >= deadline_ns) return SendResult::WouldBlock;
+    }
+  }
+}
+
+}  // namespace pinarrayd

@@ -1,0 +1,331 @@
+// Daemon wiring: LCM subscriptions -> validation -> scheduler; bus receive -> feedback; status.
+#include "daemon.hpp"
+
+#include <cmath>    // std::lround
+#include <cstdio>   // std::fprintf
+#include <utility>  // std::move
+
+#include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
+#include "pinarray/feedback_t.hpp"     // pinarray::feedback_t
+#include "pinarray/status_t.hpp"       // pinarray::status_t
+#include "plan_validate.hpp"           // plan_from_bytes, command_from_bytes, geometry_frames
+#include "socketcan_bus.hpp"           // SocketCanBus
+
+namespace pinarrayd {
+
+Daemon::Daemon(Config cfg) : cfg_(std::move(cfg)) {}
+
+Daemon::~Daemon() {
+  shutdown();
+}
+
+std::string Daemon::start() {
+  const uint16_t level = static_cast<uint16_t>(std::lround(cfg_.level * 65536.0));
+  if (cfg_.sim()) {
+    SimConfig sc;
+    sc.rows = cfg_.layout.rows;
+    sc.cols = cfg_.layout.cols;
+    for (const ModulePlace& m : cfg_.layout.modules)
+      sc.modules.push_back(SimModuleSpec{m.node, m.x, m.y});
+    sc.bitrate = cfg_.bitrate;
+    sc.txqueuelen = cfg_.sim_txqueuelen;
+    sc.tau_s = cfg_.sim_tau_s;
+    sc.heartbeat = cfg_.sim_heartbeat;
+    auto sb = std::make_unique<SimBus>(sc);
+    sim_ = sb.get();
+    bus_ = std::move(sb);
+  } else {
+    auto cb = std::make_unique<SocketCanBus>(cfg_.interface, cfg_.bitrate, cfg_.sndbuf);
+    const std::string err = cb->open();
+    if (!err.empty()) return err;
+    bus_ = std::move(cb);
+  }
+  // The prediction's shadow modules start where the modules start (pa_core_init defaults).
+  for (const ModulePlace& m : cfg_.layout.modules) {
+    pa_core c;
+    pa_core_init(&c, 0, m.node);
+    shadow_.push_back(c);
+  }
+  predicted_ = shadow_;
+
+  lcm_ = std::make_unique<lcm::LCM>(cfg_.lcm_url);
+  if (!lcm_->good())
+    return "LCM did not start (url '" + cfg_.lcm_url + "'; a multicast route is needed)";
+  lcm_->subscribe(cfg_.prefix + "PLAN", &Daemon::on_plan, this);
+  lcm_->subscribe(cfg_.prefix + "COMMAND", &Daemon::on_command, this);
+
+  SchedulerConfig sc;
+  sc.t_msg_ns = static_cast<int64_t>(std::llround(cfg_.t_msg_s * 1e9));
+  sc.mode = cfg_.mode == "bus-limited" ? SchedMode::BusLimited : SchedMode::Periodic;
+  sc.realtime = cfg_.realtime;
+  sc.rt_priority = cfg_.rt_priority;
+  sched_ = std::make_unique<Scheduler>(*bus_, sc);
+  sched_->set_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) { on_sent(f, id, t); });
+  if (cfg_.send_geometry) {
+    for (const pa_frame& f : geometry_frames(cfg_.layout, level)) sched_->submit_command(f);
+  }
+  sched_->start();
+  rx_running_ = true;
+  rx_thread_ = std::thread([this] { rx_loop(); });
+  started_ = true;
+  notifier_.ready("bus " + bus_->name() + " open, " + std::to_string(cfg_.layout.modules.size()) +
+                  " modules");
+  return "";
+}
+
+void Daemon::shutdown() {
+  if (!started_) return;
+  started_ = false;
+  notifier_.stopping();
+  sched_->stop(cfg_.hold_on_exit);
+  rx_running_ = false;
+  rx_thread_.join();
+}
+
+DaemonCounters Daemon::counters() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  return counters_;
+}
+
+void Daemon::reject(const std::string& reason) {
+  const int64_t now = mono_ns();
+  bool log = false;
+  int suppressed = 0;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.plans_rejected;
+    counters_.last_reject_reason = reason;
+    // At most ten lines a second: a flood of bad messages must not flood the journal.
+    if (now - last_reject_log_ns_ > 100000000LL) {
+      log = true;
+      suppressed = suppressed_rejects_;
+      suppressed_rejects_ = 0;
+      last_reject_log_ns_ = now;
+    } else {
+      ++suppressed_rejects_;
+    }
+  }
+  if (log) {
+    std::fprintf(stderr, "pinarrayd: rejected: %s", reason.c_str());
+    if (suppressed) std::fprintf(stderr, " (+%d more not logged)", suppressed);
+    std::fprintf(stderr, "\n");
+  }
+}
+
+void Daemon::handle_plan_bytes(const void* buf, size_t n) {
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.plans_received;
+  }
+  PlanResult r = plan_from_bytes(buf, n, cfg_.layout);
+  if (!r.ok) {
+    reject(r.reason);
+    return;
+  }
+  {
+    // The final shape: what the modules have been sent so far plus this whole plan.
+    std::lock_guard<std::mutex> lk(mu_);
+    predicted_ = shadow_;
+    for (const pa_frame& f : r.plan.frames) {
+      for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+    }
+  }
+  sched_->submit_plan(std::move(r.plan));
+}
+
+void Daemon::handle_command_bytes(const void* buf, size_t n) {
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.commands_received;
+  }
+  CommandResult r = command_from_bytes(buf, n, cfg_.layout);
+  if (!r.ok) {
+    reject(r.reason);
+    return;
+  }
+  switch (r.action) {
+    case CommandAction::Estop:
+      sched_->estop(r.frame);
+      break;
+    case CommandAction::Cancel:
+      sched_->cancel_plan();
+      break;
+    case CommandAction::Frame:
+      sched_->submit_command(r.frame);
+      break;
+  }
+}
+
+void Daemon::on_plan(const lcm::ReceiveBuffer* rb, const std::string&) {
+  handle_plan_bytes(rb->data, rb->data_size);
+}
+
+void Daemon::on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
+  handle_command_bytes(rb->data, rb->data_size);
+}
+
+void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    for (pa_core& c : shadow_) pa_core_handle(&c, &f);
+    if (plan_id == 0) {  // commands are not in the plan's prediction yet
+      for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+    }
+  }
+  if (extra_hook_) extra_hook_(f, plan_id, t_ns);
+}
+
+void Daemon::rx_loop() {
+  int64_t last_reopen_try = 0;
+  while (rx_running_) {
+    if (!cfg_.sim() && bus_->state() == BusState::Down) {
+      // Idle bus: nobody sends, so the receive side notices the interface coming back.
+      const int64_t now = mono_ns();
+      if (now - last_reopen_try > 100000000LL) {
+        last_reopen_try = now;
+        if (bus_->reopen()) sched_->restart_shape();
+      }
+    }
+    RxFrame rx{};
+    if (!bus_->receive(&rx, 100)) continue;
+    if (rx.error) continue;  // state and counters already updated by the bus
+    pa_msg m{};
+    if (pa_decode(&rx.frame, &m) != PA_OK) continue;
+    if (m.kind == PA_K_FEEDBACK) {
+      pinarray::feedback_t fb;
+      fb.utime = rx.t_ns / 1000;
+      fb.node = m.node;
+      fb.position = m.f[PA_FEEDBACK_POSITION] / 65536.0;
+      fb.target = m.f[PA_FEEDBACK_TARGET] / 65536.0;
+      fb.flags = static_cast<int16_t>(m.f[PA_FEEDBACK_FLAGS]);
+      fb.rx_overflows = static_cast<int16_t>(m.f[PA_FEEDBACK_RX_OVERFLOWS]);
+      fb.rejects = static_cast<int16_t>(m.f[PA_FEEDBACK_REJECTS]);
+      lcm_->publish(cfg_.prefix + "FEEDBACK", &fb);
+      std::lock_guard<std::mutex> lk(mu_);
+      ++counters_.feedback_published;
+    } else if (m.kind == PA_K_HEARTBEAT) {
+      if (m.f[PA_HEARTBEAT_VERSION] != PA_PROTOCOL_VERSION ||
+          static_cast<uint32_t>(m.f[PA_HEARTBEAT_LAYOUT_HASH]) != PA_LAYOUT_HASH) {
+        std::lock_guard<std::mutex> lk(mu_);
+        if (counters_.heartbeat_mismatches++ == 0) {
+          std::fprintf(
+              stderr, "pinarrayd: node %d runs protocol %d hash 0x%08x, daemon %d 0x%08x\n", m.node,
+              m.f[PA_HEARTBEAT_VERSION], static_cast<uint32_t>(m.f[PA_HEARTBEAT_LAYOUT_HASH]),
+              PA_PROTOCOL_VERSION, PA_LAYOUT_HASH);
+        }
+      }
+    } else if (m.kind == PA_K_IDENT && cfg_.verbose) {
+      std::fprintf(stderr, "pinarrayd: node %d uid 0x%08x at (%d, %d) of %dx%d\n", m.node,
+                   static_cast<uint32_t>(m.f[PA_IDENT_UID]), m.f[PA_IDENT_COL], m.f[PA_IDENT_ROW],
+                   m.f[PA_IDENT_ROWS_M1] + 1, m.f[PA_IDENT_COLS_M1] + 1);
+    }
+  }
+}
+
+void Daemon::publish_status() {
+  const SchedulerCounters sc = sched_->counters();
+  const PeriodStats ps = sched_->period_stats();
+  const BusCounters bc = bus_->counters();
+  pinarray::status_t s;
+  s.utime = real_ns() / 1000;
+  s.version = pinarray::status_t::VERSION;
+  s.bus = bus_->name();
+  s.frames_sent = sc.frames_sent;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    s.plans_received = counters_.plans_received;
+    s.plans_rejected = counters_.plans_rejected;
+    s.last_reject_reason = counters_.last_reject_reason;
+  }
+  s.frames_dropped = bc.rx_dropped;
+  s.queue_depth = sc.queue_depth;
+  s.current_plan_id = sc.current_plan_id;
+  s.deadline_misses = sc.deadline_misses;
+  s.period_p50_us = ps.p50_us;
+  s.period_p99_us = ps.p99_us;
+  s.period_max_us = ps.max_us;
+  s.bus_state = static_cast<int8_t>(bus_->state());
+  s.tx_errors = static_cast<int32_t>(bc.tx_errors);
+  s.rx_errors = static_cast<int32_t>(bc.rx_errors);
+  s.enobufs = bc.enobufs;
+  lcm_->publish(cfg_.prefix + "STATUS", &s);
+}
+
+void Daemon::publish_array() {
+  if (!sim_) return;
+  const std::vector<SimModuleView> v = sim_->snapshot();
+  pinarray::array_state_t a;
+  a.utime = real_ns() / 1000;
+  a.rows = static_cast<int16_t>(cfg_.layout.rows);
+  a.cols = static_cast<int16_t>(cfg_.layout.cols);
+  a.n = a.rows * a.cols;
+  const float nan = std::nanf("");
+  a.target.assign(static_cast<size_t>(a.n), nan);  // places without a module stay NaN
+  a.predicted.assign(static_cast<size_t>(a.n), nan);
+  a.position.assign(static_cast<size_t>(a.n), nan);
+  for (const SimModuleView& m : v) {
+    const size_t i = static_cast<size_t>(m.y) * static_cast<size_t>(a.cols) + m.x;
+    a.target[i] = static_cast<float>(m.target);
+    a.position[i] = static_cast<float>(m.position);
+  }
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    for (size_t k = 0; k < predicted_.size() && k < cfg_.layout.modules.size(); ++k) {
+      const ModulePlace& mp = cfg_.layout.modules[k];
+      const size_t i = static_cast<size_t>(mp.y) * static_cast<size_t>(a.cols) + mp.x;
+      a.predicted[i] = static_cast<float>(pa_core_target(&predicted_[k]) / 65536.0);
+    }
+  }
+  lcm_->publish(cfg_.prefix + "ARRAY", &a);
+}
+
+std::string Daemon::status_line() const {
+  const SchedulerCounters sc = sched_->counters();
+  const PeriodStats ps = sched_->period_stats();
+  const BusCounters bc = bus_->counters();
+  const DaemonCounters dc = counters();
+  char buf[400];
+  std::snprintf(buf, sizeof(buf),
+                "bus %s state %d sent %lld plans %lld rejected %lld queue %d misses %lld "
+                "period p50 %.1f p99 %.1f max %.1f us enobufs %lld rx %lld drop %lld%s%s",
+                bus_->name().c_str(), static_cast<int>(bus_->state()),
+                static_cast<long long>(sc.frames_sent), static_cast<long long>(dc.plans_received),
+                static_cast<long long>(dc.plans_rejected), sc.queue_depth,
+                static_cast<long long>(sc.deadline_misses), ps.p50_us, ps.p99_us, ps.max_us,
+                static_cast<long long>(bc.enobufs), static_cast<long long>(bc.rx_frames),
+                static_cast<long long>(bc.rx_dropped), sc.realtime ? " rt" : "",
+                sc.memlocked ? " mlocked" : "");
+  return buf;
+}
+
+void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_request) {
+  const int64_t status_ns = static_cast<int64_t>(1e9 / cfg_.status_hz);
+  const int64_t array_ns = cfg_.array_hz > 0 ? static_cast<int64_t>(1e9 / cfg_.array_hz) : 0;
+  int64_t next_status = mono_ns(), next_array = next_status, next_line = next_status + 1000000000LL;
+  while (!stop.load()) {
+    lcm_->handleTimeout(5);
+    if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
+    const int64_t now = mono_ns();
+    notifier_.watchdog(sched_->progress(), now);
+    if (now >= next_status) {
+      publish_status();
+      next_status += status_ns;
+      if (next_status < now) next_status = now + status_ns;
+    }
+    if (array_ns && now >= next_array) {
+      publish_array();
+      next_array += array_ns;
+      if (next_array < now) next_array = now + array_ns;
+    }
+    if (now >= next_line) {
+      next_line = now + 1000000000LL;
+      const std::string line = status_line();
+      if (cfg_.verbose) std::fprintf(stderr, "pinarrayd: %s\n", line.c_str());
+      notifier_.status(line);
+    }
+  }
+  shutdown();
+  publish_status();  // the final counters
+}
+
+}  // namespace pinarrayd

@@ -1,0 +1,85 @@
+// The daemon: bus + scheduler + LCM (plans and commands in; status, feedback, array state out).
+#pragma once
+
+#include <atomic>  // std::atomic
+#include <memory>  // std::unique_ptr
+#include <mutex>   // std::mutex
+#include <string>  // std::string
+#include <thread>  // std::thread
+#include <vector>  // std::vector
+
+#include <lcm/lcm-cpp.hpp>  // lcm::LCM, lcm::ReceiveBuffer
+
+#include "bus.hpp"                 // Bus
+#include "config.hpp"              // Config
+#include "notify.hpp"              // Notifier
+#include "pinarray/module_core.h"  // pa_core (the prediction's shadow modules)
+#include "scheduler.hpp"           // Scheduler
+#include "sim_bus.hpp"             // SimBus
+
+namespace pinarrayd {
+
+struct DaemonCounters {
+  int64_t plans_received = 0;
+  int64_t plans_rejected = 0;  // plans and commands that failed validation
+  int64_t commands_received = 0;
+  int64_t feedback_published = 0;
+  int64_t heartbeat_mismatches = 0;  // module built with another layout version/hash
+  std::string last_reject_reason;
+};
+
+class Daemon {
+ public:
+  explicit Daemon(Config cfg);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // Open the bus and LCM, start the threads. Returns an error message, empty on success.
+  std::string start();
+  // Handle LCM and publish status until stop becomes true; then stop (hold if configured).
+  void run(const std::atomic<bool>& stop, const std::atomic<int>* stall_request = nullptr);
+  void shutdown();
+
+  Scheduler& scheduler() { return *sched_; }
+  Bus& bus() { return *bus_; }
+  SimBus* sim() { return sim_; }
+  lcm::LCM& lcm() { return *lcm_; }
+  DaemonCounters counters() const;
+  const Config& config() const { return cfg_; }
+  // Hook for benchmarks: called on the sending thread after the hand-off (plan frames too).
+  void set_extra_sent_hook(SentHook h) { extra_hook_ = std::move(h); }
+
+  // Validation + scheduling of raw LCM bytes (what the subscriptions call).
+  void handle_plan_bytes(const void* buf, size_t n);
+  void handle_command_bytes(const void* buf, size_t n);
+
+ private:
+  void on_plan(const lcm::ReceiveBuffer* rb, const std::string& chan);
+  void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan);
+  void reject(const std::string& reason);
+  void rx_loop();
+  void on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns);
+  void publish_status();
+  void publish_array();
+  std::string status_line() const;
+
+  Config cfg_;
+  std::unique_ptr<Bus> bus_;
+  SimBus* sim_ = nullptr;
+  std::unique_ptr<Scheduler> sched_;
+  std::unique_ptr<lcm::LCM> lcm_;
+  Notifier notifier_;
+  SentHook extra_hook_;
+  mutable std::mutex mu_;
+  DaemonCounters counters_;
+  std::vector<pa_core> shadow_;     // every frame handed to the bus, applied in order
+  std::vector<pa_core> predicted_;  // shadow + the rest of the latest plan: the final shape
+  std::atomic<bool> rx_running_{false};
+  std::thread rx_thread_;
+  bool started_ = false;
+  int64_t last_reject_log_ns_ = 0;
+  int suppressed_rejects_ = 0;
+};
+
+}  // namespace pinarrayd

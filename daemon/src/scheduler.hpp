@@ -1,0 +1,117 @@
+// The sending thread: one frame per T_msg on absolute deadlines (or at line rate), plans with
+// latest-wins replacement, commands ahead of plans, e-stop at once.
+#pragma once
+
+#include <atomic>              // std::atomic
+#include <condition_variable>  // std::condition_variable
+#include <cstdint>             // int64_t
+#include <deque>               // std::deque
+#include <functional>          // std::function
+#include <mutex>               // std::mutex
+#include <thread>              // std::thread
+#include <vector>              // std::vector
+
+#include "bus.hpp"  // Bus, pa_frame
+
+namespace pinarrayd {
+
+struct Plan {
+  int64_t id = 0;
+  std::vector<pa_frame> frames;
+  int64_t t_msg_ns = 0;  // 0: the scheduler's default
+};
+
+enum class SchedMode { Periodic, BusLimited };
+
+struct SchedulerConfig {
+  int64_t t_msg_ns = 5000000;
+  SchedMode mode = SchedMode::Periodic;
+  bool realtime = true;  // try SCHED_FIFO + mlockall; fall back quietly when not permitted
+  int rt_priority = 50;
+  size_t period_window = 4096;      // samples kept for the status percentiles
+  bool record_all_periods = false;  // benchmarks: keep every sample
+};
+
+struct PeriodStats {
+  double p50_us = 0, p99_us = 0, max_us = 0;  // intervals between consecutive frames
+  size_t samples = 0;
+};
+
+struct SchedulerCounters {
+  int64_t frames_sent = 0;
+  int64_t plan_frames_sent = 0;
+  int64_t command_frames_sent = 0;
+  int64_t deadline_misses = 0;
+  int64_t plans_started = 0;
+  int64_t plans_replaced = 0;  // a plan arrived while the previous one still had frames
+  int64_t plans_completed = 0;
+  int64_t restarts = 0;  // shape re-sent from its start after the bus came back
+  int64_t current_plan_id = 0;
+  int32_t queue_depth = 0;  // frames left in the current plan + pending commands
+  bool realtime = false;    // SCHED_FIFO was granted
+  bool memlocked = false;
+};
+
+// Called from the sending thread right after a frame was handed to the bus.
+// plan_id is the plan the frame belongs to (0: a command), t_ns CLOCK_MONOTONIC.
+using SentHook = std::function<void(const pa_frame&, int64_t plan_id, int64_t t_ns)>;
+
+class Scheduler {
+ public:
+  Scheduler(Bus& bus, SchedulerConfig cfg);
+  ~Scheduler();
+  Scheduler(const Scheduler&) = delete;
+  Scheduler& operator=(const Scheduler&) = delete;
+
+  void set_sent_hook(SentHook h) { hook_ = std::move(h); }  // before start()
+  void start();
+  // Finish the frame in flight, then stop; with hold, broadcast CTL_HOLD last.
+  void stop(bool hold);
+
+  // Latest wins: p replaces whatever is left of the current plan.
+  void submit_plan(Plan p);
+  // A command frame: goes out ahead of the plan's next frame.
+  void submit_command(const pa_frame& f);
+  // Drop the rest of the current plan (command_t CANCEL).
+  void cancel_plan();
+  // After the bus was reopened elsewhere: send the current shape again from its first frame.
+  void restart_shape();
+  // E-stop: drop plan and pending commands, hand the frame to the bus now from this thread.
+  void estop(const pa_frame& f);
+
+  SchedulerCounters counters() const;
+  PeriodStats period_stats() const;
+  std::vector<int64_t> period_samples_ns() const;  // record_all_periods only
+  // Increments on every pass of the sending loop: the watchdog's proof of progress.
+  uint64_t progress() const { return progress_.load(std::memory_order_relaxed); }
+  // Test hook: a stalled sending thread stops making progress (and sends nothing).
+  void set_stall(bool s) { stall_.store(s); }
+
+ private:
+  void run();
+  bool next_frame(pa_frame* f, int64_t* plan_id, int64_t* t_msg);
+  void send_one(const pa_frame& f, int64_t plan_id);
+  void setup_realtime();
+
+  Bus& bus_;
+  SchedulerConfig cfg_;
+  SentHook hook_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::mutex send_mu_;  // one frame in flight: the sending thread and estop() take turns
+  std::deque<pa_frame> commands_;
+  Plan plan_;
+  size_t plan_pos_ = 0;
+  bool running_ = false;
+  bool stopping_ = false;
+  std::atomic<uint64_t> progress_{0};
+  std::atomic<bool> stall_{false};
+  std::atomic<uint64_t> estop_gen_{0};  // a frame picked before an e-stop is dropped
+  SchedulerCounters counters_;
+  std::vector<int64_t> periods_;  // ring of frame-to-frame intervals while streaming, ns
+  size_t period_next_ = 0;
+  std::vector<int64_t> all_periods_;
+  std::thread thread_;
+};
+
+}  // namespace pinarrayd

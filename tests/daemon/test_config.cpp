@@ -1,0 +1,98 @@
+// Configuration: TOML file, unknown keys, module map, command line over the file.
+#include <gtest/gtest.h>  // TEST, EXPECT_*
+
+#include <cstdio>  // std::fopen
+#include <string>  // std::string
+
+#include "config.hpp"  // Config, load_config_file, parse_command_line
+
+using namespace pinarrayd;
+
+namespace {
+std::string write(const std::string& text) {
+  static int n = 0;
+  const std::string p = testing::TempDir() + "pinarrayd_cfg_" + std::to_string(getpid()) + "_" +
+                        std::to_string(n++) + ".toml";
+  FILE* f = std::fopen(p.c_str(), "w");
+  std::fputs(text.c_str(), f);
+  std::fclose(f);
+  return p;
+}
+int parse(std::vector<std::string> args, Config* c) {
+  std::vector<char*> argv;
+  args.insert(args.begin(), "pinarrayd");
+  for (auto& a : args) argv.push_back(a.data());
+  return parse_command_line(static_cast<int>(argv.size()), argv.data(), c);
+}
+}  // namespace
+
+TEST(Config, ShippedDefaultFileLoads) {
+  Config c;
+  EXPECT_EQ(load_config_file(PINARRAYD_DEFAULT_TOML, &c), "");
+  EXPECT_EQ(finish_config(&c), "");
+  EXPECT_EQ(c.bus, "sim");
+  EXPECT_EQ(c.layout.modules.size(), 16u);
+  EXPECT_DOUBLE_EQ(c.t_msg_s, 0.005);
+}
+
+TEST(Config, FileWithModuleMap) {
+  Config c;
+  const std::string p = write(
+      "[bus]\ntype = \"socketcan\"\ninterface = \"vcan0\"\nbitrate = 1000000\n"
+      "[scheduler]\nt_msg = 0.001\nmode = \"bus-limited\"\n"
+      "[array]\nrows = 1\ncols = 2\nmodules = [ {node = 7, x = 1, y = 0}, {node = 9, x = 0, y = 0} "
+      "]\n"
+      "[lcm]\nprefix = \"B2_\"\n");
+  ASSERT_EQ(load_config_file(p, &c), "");
+  ASSERT_EQ(finish_config(&c), "");
+  EXPECT_EQ(c.interface, "vcan0");
+  EXPECT_EQ(c.bitrate, 1000000);
+  EXPECT_EQ(c.mode, "bus-limited");
+  ASSERT_EQ(c.layout.modules.size(), 2u);
+  EXPECT_EQ(c.layout.modules[0].node, 7);
+  EXPECT_EQ(c.layout.modules[0].x, 1);
+  EXPECT_TRUE(c.layout.has_node(9));
+  EXPECT_EQ(c.prefix, "B2_");
+}
+
+TEST(Config, ErrorsAreClear) {
+  Config c;
+  EXPECT_NE(load_config_file(write("[bus]\nbitrat = 5\n"), &c).find("unknown key 'bus.bitrat'"),
+            std::string::npos);
+  EXPECT_NE(load_config_file(write("[bus]\nbitrate = \"fast\"\n"), &c).find("wrong type"),
+            std::string::npos);
+  EXPECT_NE(load_config_file(write("[bus\n"), &c).find("line 1"), std::string::npos);
+  Config d;
+  ASSERT_EQ(
+      load_config_file(write("[array]\nrows = 2\ncols = 2\nmodules = [{node = 1, x = 0, y = 0}, "
+                             "{node = 1, x = 1, y = 0}]\n"),
+                       &d),
+      "");
+  EXPECT_NE(finish_config(&d).find("node 1 twice"), std::string::npos);
+  Config e;
+  e.t_msg_s = 0.5;
+  EXPECT_NE(finish_config(&e).find("t_msg"), std::string::npos);
+  Config f;
+  f.layout = Layout::raster(16, 16);
+  EXPECT_NE(finish_config(&f).find("127"), std::string::npos);
+}
+
+TEST(Config, CommandLineOverridesFile) {
+  Config c;
+  const std::string p = write("[scheduler]\nt_msg = 0.02\n[array]\nrows = 2\ncols = 2\n");
+  ASSERT_EQ(parse({"--config", p, "--t-msg", "0.001", "--cols", "5", "--lcm-url",
+                   "udpm://239.255.76.67:7000?ttl=0"},
+                  &c),
+            -1);
+  EXPECT_DOUBLE_EQ(c.t_msg_s, 0.001);
+  EXPECT_EQ(c.layout.rows, 2);
+  EXPECT_EQ(c.layout.cols, 5);
+  EXPECT_EQ(c.layout.modules.size(), 10u);
+  EXPECT_EQ(c.bus, "sim");
+  EXPECT_EQ(c.lcm_url, "udpm://239.255.76.67:7000?ttl=0");
+  Config d;
+  EXPECT_EQ(parse({"--bus", "socketcan"}, &d), 2);  // needs an interface
+  Config e;
+  EXPECT_EQ(parse({"--interface", "can0"}, &e), -1);
+  EXPECT_EQ(e.bus, "socketcan");
+}

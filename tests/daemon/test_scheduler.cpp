@@ -1,0 +1,157 @@
+// Scheduler on the simulated bus: latest-wins plans, commands first, e-stop, restart, misses.
+#include <gtest/gtest.h>  // TEST, EXPECT_*
+
+#include <mutex>   // std::mutex
+#include <thread>  // std::this_thread::sleep_for
+#include <vector>  // std::vector
+
+#include "scheduler.hpp"     // Scheduler
+#include "sim_bus.hpp"       // SimBus
+#include "test_helpers.hpp"  // testing_pa::frame
+
+using namespace pinarrayd;
+using testing_pa::frame;
+
+namespace {
+struct Sent {
+  pa_frame f;
+  int64_t plan;
+  int64_t t;
+};
+struct Rig {
+  SimBus bus;
+  Scheduler sched;
+  std::mutex mu;
+  std::vector<Sent> sent;
+  explicit Rig(int64_t t_msg_ns, SchedMode mode = SchedMode::Periodic, int txq = 10)
+      : bus(cfg(txq)), sched(bus, scfg(t_msg_ns, mode)) {
+    sched.set_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) {
+      std::lock_guard<std::mutex> lk(mu);
+      sent.push_back({f, id, t});
+    });
+    sched.start();
+  }
+  static SimConfig cfg(int txq) {
+    SimConfig c;
+    c.rows = c.cols = 2;
+    c.modules = {{1, 0, 0}, {2, 1, 0}, {3, 0, 1}, {4, 1, 1}};
+    c.heartbeat = false;
+    c.txqueuelen = txq;
+    return c;
+  }
+  static SchedulerConfig scfg(int64_t t, SchedMode m) {
+    SchedulerConfig s;
+    s.t_msg_ns = t;
+    s.mode = m;
+    s.realtime = false;
+    return s;
+  }
+  std::vector<Sent> snapshot() {
+    std::lock_guard<std::mutex> lk(mu);
+    return sent;
+  }
+  bool wait_count(size_t n, int ms = 3000) {
+    for (int i = 0; i < ms; ++i) {
+      if (snapshot().size() >= n) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return false;
+  }
+};
+Plan make_plan(int64_t id, int n, int base) {
+  Plan p;
+  p.id = id;
+  for (int i = 0; i < n; ++i) p.frames.push_back(frame(PA_K_T_DCT1D, 0, {base + i, 1}));
+  return p;
+}
+}  // namespace
+
+TEST(Scheduler, LatestPlanReplacesTheRest) {
+  Rig r(2000000);  // 2 ms
+  r.sched.submit_plan(make_plan(1, 200, 0));
+  ASSERT_TRUE(r.wait_count(10));
+  r.sched.submit_plan(make_plan(2, 5, 1000));
+  ASSERT_TRUE(r.wait_count(1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  const auto s = r.snapshot();
+  // Plan 1's frames in order, then plan 2 complete; nothing of plan 1 after plan 2 began.
+  size_t i = 0;
+  while (i < s.size() && s[i].plan == 1) {
+    EXPECT_EQ(s[i].f.data[0], static_cast<uint8_t>(i));
+    ++i;
+  }
+  ASSERT_GE(i, 10u);
+  ASSERT_LT(i, 200u);
+  ASSERT_EQ(s.size() - i, 5u);
+  for (size_t k = 0; k < 5; ++k)
+    EXPECT_TRUE(
+        testing_pa::same(s[i + k].f, frame(PA_K_T_DCT1D, 0, {1000 + static_cast<int>(k), 1})));
+  EXPECT_EQ(r.sched.counters().plans_replaced, 1);
+  EXPECT_EQ(r.sched.counters().current_plan_id, 2);
+}
+
+TEST(Scheduler, CommandsGoAheadOfThePlan) {
+  Rig r(3000000);
+  r.sched.submit_plan(make_plan(1, 50, 0));
+  ASSERT_TRUE(r.wait_count(3));
+  r.sched.submit_command(frame(PA_K_CTL_IDENTIFY, 0, {}));
+  ASSERT_TRUE(r.wait_count(8));
+  const auto s = r.snapshot();
+  size_t cmd = 0;
+  for (size_t i = 0; i < s.size(); ++i) {
+    if (s[i].plan == 0) cmd = i;
+  }
+  ASSERT_GT(cmd, 2u);
+  ASSERT_LT(cmd, 6u);  // within a frame or two of its arrival, not after the 50-frame plan
+  EXPECT_EQ(s[cmd].f.id, PA_ID(PA_FC_CONTROL, 0));
+}
+
+TEST(Scheduler, EstopDropsPlanAndGoesOutAtOnce) {
+  Rig r(20000000);  // 20 ms: the e-stop must not wait for the next slot
+  r.sched.submit_plan(make_plan(1, 100, 0));
+  ASSERT_TRUE(r.wait_count(2));
+  const int64_t t0 = mono_ns();
+  r.sched.estop(frame(PA_K_ESTOP, 0, {}));
+  const auto s = r.snapshot();
+  ASSERT_EQ(s.back().f.id, 0);
+  EXPECT_LT(s.back().t - t0, 10000000);  // handed over well inside one T_msg
+  std::this_thread::sleep_for(std::chrono::milliseconds(70));
+  EXPECT_EQ(r.snapshot().size(), s.size()) << "nothing of the plan after the e-stop";
+  for (const auto& m : r.bus.snapshot()) EXPECT_TRUE(m.flags & PA_FLAG_ESTOP);
+}
+
+TEST(Scheduler, StallIsCountedAsDeadlineMisses) {
+  Rig r(5000000);
+  r.sched.submit_plan(make_plan(1, 100, 0));
+  ASSERT_TRUE(r.wait_count(3));
+  r.sched.set_stall(true);
+  const uint64_t p0 = r.sched.progress();
+  std::this_thread::sleep_for(std::chrono::milliseconds(80));
+  // At most the iteration in progress finishes (loop top + hand-off), then nothing.
+  EXPECT_LE(r.sched.progress() - p0, 2u) << "a stalled sender makes no progress";
+  r.sched.set_stall(false);
+  ASSERT_TRUE(r.wait_count(8));
+  EXPECT_GE(r.sched.counters().deadline_misses, 10);  // 80 ms at 5 ms: 16 slots, minus slack
+  // Frames never come closer than T_msg after a miss (re-anchored, no burst).
+  const auto s = r.snapshot();
+  for (size_t i = 1; i < s.size(); ++i) EXPECT_GT(s[i].t - s[i - 1].t, 4000000);
+}
+
+TEST(Scheduler, BusLimitedKeepsTheQueueFull) {
+  Rig r(5000000, SchedMode::BusLimited, 4);
+  r.sched.submit_plan(make_plan(1, 300, 0));
+  ASSERT_TRUE(r.wait_count(300));
+  ASSERT_TRUE(r.bus.flush(2000));
+  const SimBusStats st = r.bus.stats();
+  EXPECT_EQ(st.host_frames, 300);
+  EXPECT_GT(r.bus.counters().enobufs, 0) << "the queue was full: the sender waited on it";
+  EXPECT_EQ(r.sched.counters().plan_frames_sent, 300);
+}
+
+TEST(Scheduler, PerPlanPeriod) {
+  Rig r(50000000);  // default 50 ms, the plan asks for 2 ms
+  Plan p = make_plan(1, 20, 0);
+  p.t_msg_ns = 2000000;
+  r.sched.submit_plan(p);
+  EXPECT_TRUE(r.wait_count(20, 300)) << "20 frames at 2 ms take 40 ms, not a second";
+}

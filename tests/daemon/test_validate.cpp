@@ -1,0 +1,162 @@
+// Plan and command validation: exact frames for good plans, a reason for every bad one.
+#include <gtest/gtest.h>  // TEST, EXPECT_*
+
+#include <cmath>  // NAN, INFINITY
+
+#include "pinarray/command_t.hpp"  // pinarray::command_t
+#include "plan_validate.hpp"       // validate_plan, plan_from_bytes
+#include "test_helpers.hpp"        // testing_pa::item, plan, frame
+
+using namespace pinarrayd;
+using pinarray::plan_t;
+using testing_pa::frame;
+using testing_pa::item;
+using testing_pa::plan;
+
+namespace {
+const Layout kL = Layout::raster(4, 4);
+std::string why(const plan_t& p) {
+  const PlanResult r = validate_plan(p, kL);
+  EXPECT_FALSE(r.ok);
+  EXPECT_TRUE(r.plan.frames.empty());
+  return r.reason;
+}
+}  // namespace
+
+TEST(Validate, ProgressivePlanGivesExactlyItsFrames) {
+  const plan_t p = plan({item(PA_K_T_RBF, 0, {-32768, 65535, 32767, -32768}, true),
+                         item(PA_K_T_DCT2D, 0, {1000, 3, 2}), item(PA_K_SETPOINT, 5, {131072})});
+  const PlanResult r = validate_plan(p, kL);
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 3u);
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[0],
+                               frame(PA_K_T_RBF, 0, {-32768, 65535, 32767, -32768}, true)));
+  EXPECT_EQ(r.plan.frames[0].id, 0x100 | 0x40 | 5);
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[1], frame(PA_K_T_DCT2D, 0, {1000, 3, 2})));
+  EXPECT_EQ(r.plan.frames[2].id, PA_ID(PA_FC_SETPOINT, 5));
+  EXPECT_EQ(r.plan.id, 1);
+}
+
+TEST(Validate, LatchedAndClearFirstAddTheirFrames) {
+  plan_t p = plan({item(PA_K_T_DCT1D, 0, {500, 1})}, plan_t::DISPLAY_LATCHED);
+  PlanResult r = validate_plan(p, kL);
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 3u);
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[0], frame(PA_K_CTL_CLEAR, 0, {1})));
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[2], frame(PA_K_CTL_LATCH, 0, {})));
+  p = plan({item(PA_K_T_DCT1D, 0, {500, 1})}, plan_t::DISPLAY_PROGRESSIVE, true);
+  r = validate_plan(p, kL);
+  ASSERT_TRUE(r.ok);
+  ASSERT_EQ(r.plan.frames.size(), 2u);
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[0], frame(PA_K_CTL_CLEAR, 0, {0})));
+}
+
+TEST(Validate, RejectsWithReasons) {
+  plan_t p = plan({item(PA_K_T_RBF, 0, {0, 0, 0, 0})});
+  p.version = 2;
+  EXPECT_NE(why(p).find("version"), std::string::npos);
+  p = plan({item(PA_K_T_RBF, 0, {0, 0, 0, 0})}, 3);
+  EXPECT_NE(why(p).find("display"), std::string::npos);
+  p = plan({item(PA_K_T_RBF, 0, {0, 0, 0, 0})});
+  p.rows = 8;
+  EXPECT_NE(why(p).find("the array is 4x4"), std::string::npos);
+  p.rows = 4;
+  p.t_msg_s = NAN;
+  EXPECT_NE(why(p).find("t_msg"), std::string::npos);
+  p.t_msg_s = INFINITY;
+  why(p);
+  p.t_msg_s = 0.00001;
+  why(p);
+  p.t_msg_s = 0;
+  p.num_items = 5;  // disagrees with the items present
+  EXPECT_NE(why(p).find("num_items"), std::string::npos);
+  // Out-of-range raw fields are errors, never clamped.
+  EXPECT_NE(why(plan({item(PA_K_T_RBF, 0, {40000, 0, 0, 0})})).find("A = 40000"),
+            std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_T_DCT2D, 0, {0, 256, 0})})).find("U = 256"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_SETPOINT, 1, {131073})})).find("VALUE"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_T_GABOR2D, 0, {0, 0, -129, 0, 0, 0, 0})})).find("KY"),
+            std::string::npos);
+  // Fields beyond the kind's count must be zero.
+  EXPECT_NE(why(plan({item(PA_K_T_DCT1D, 0, {1, 1, 7})})).find("field[2]"), std::string::npos);
+  EXPECT_NE(why(plan({item(99, 0, {})})).find("unknown kind"), std::string::npos);
+  EXPECT_NE(why(plan({item(0, 0, {})})).find("unknown kind"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_ESTOP, 0, {})})).find("command"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_FEEDBACK, 1, {})})).find("module -> host"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_T_RBF, 3, {0, 0, 0, 0})})).find("node must be 0"),
+            std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_SETPOINT, 17, {0})})).find("not in the array layout"),
+            std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_SETPOINT, 200, {0})})).find("0..127"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_SETPOINT, 1, {0}, true)})).find("replace"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_CFG_LIMITS, 1, {100, 50, 0})})).find("MIN above MAX"),
+            std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_CFG_GEOMETRY, 0, {0, 0, 3, 3, 0})})).find("needs a node"),
+            std::string::npos);
+  EXPECT_NE(why(plan({})).find("without frames"), std::string::npos);
+  EXPECT_NE(why(plan({item(PA_K_CTL_LATCH, 0, {})}, plan_t::DISPLAY_LATCHED)).find("own CLEAR"),
+            std::string::npos);
+  std::vector<pinarray::plan_item_t> many(kMaxPlanItems + 1, item(PA_K_T_DCT1D, 0, {1, 1}));
+  why(plan(many));
+}
+
+TEST(Validate, ThirtyTwoBitPatternsAreFullRange) {
+  // T_WAVE.K and CFG_ASSIGN.UID are unsigned 32-bit: the int32 carries the bit pattern.
+  const PlanResult r = validate_plan(plan({item(PA_K_T_WAVE, 0, {-1, 100, -100})}), kL);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_EQ(r.plan.frames[0].data[0], 0xFF);
+  EXPECT_EQ(r.plan.frames[0].data[3], 0xFF);
+}
+
+TEST(Validate, WireChecksCatchWhatTheGeneratedDecoderTrusts) {
+  std::vector<uint8_t> b = testing_pa::bytes(plan({item(PA_K_T_DCT1D, 0, {1, 1})}));
+  EXPECT_TRUE(plan_from_bytes(b.data(), b.size(), kL).ok);
+  // num_items is the 4 bytes before the single 33-byte item.
+  std::vector<uint8_t> huge = b;
+  const size_t at = huge.size() - 33 - 4;
+  huge[at] = 0x7F;
+  EXPECT_NE(plan_from_bytes(huge.data(), huge.size(), kL).reason.find("num_items"),
+            std::string::npos);
+  huge[at] = 0xFF;  // negative
+  EXPECT_NE(plan_from_bytes(huge.data(), huge.size(), kL).reason.find("negative"),
+            std::string::npos);
+  // The source string length is after fingerprint, utime, version, plan_id (28 bytes).
+  std::vector<uint8_t> s = b;
+  s[28] = 0x80;
+  EXPECT_FALSE(plan_from_bytes(s.data(), s.size(), kL).ok);
+  s = b;
+  s[28] = s[29] = s[30] = s[31] = 0;  // zero length: the decoder would assign(len - 1)
+  EXPECT_NE(plan_from_bytes(s.data(), s.size(), kL).reason.find("source"), std::string::npos);
+  b.push_back(0);
+  EXPECT_FALSE(plan_from_bytes(b.data(), b.size(), kL).ok);
+  EXPECT_FALSE(plan_from_bytes(b.data(), 5, kL).ok);
+  EXPECT_FALSE(plan_from_bytes(nullptr, 0, kL).ok);
+}
+
+TEST(Validate, Commands) {
+  pinarray::command_t c{};
+  c.version = pinarray::command_t::VERSION;
+  c.command = pinarray::command_t::FEEDBACK;
+  c.node = 0;
+  c.period_s = 0.5;
+  CommandResult r = validate_command(c, kL);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_TRUE(testing_pa::same(r.frame, frame(PA_K_CTL_FEEDBACK, 0, {50})));
+  c.period_s = 0.505;
+  EXPECT_FALSE(validate_command(c, kL).ok);
+  c.period_s = 3.0;
+  EXPECT_FALSE(validate_command(c, kL).ok);
+  c.period_s = NAN;
+  EXPECT_FALSE(validate_command(c, kL).ok);
+  c.period_s = 0;
+  c.command = pinarray::command_t::ESTOP;
+  r = validate_command(c, kL);
+  ASSERT_TRUE(r.ok);
+  EXPECT_EQ(r.action, CommandAction::Estop);
+  EXPECT_EQ(r.frame.id, 0);
+  c.command = 42;
+  EXPECT_NE(validate_command(c, kL).reason.find("unknown command"), std::string::npos);
+  c.command = pinarray::command_t::HOME;
+  c.node = 99;
+  EXPECT_FALSE(validate_command(c, kL).ok);
+}
