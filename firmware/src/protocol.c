@@ -37,25 +37,32 @@ static const pa_kind_info pa_kinds[PA_K_COUNT] PA_ROM = {{0xFF, 0xFF, 0xFF},
 #define PA_XBM7(k, n, s, w, g, lo, hi, sc, u, d) | PA_BM(s, w, 7)
 /* The opcode byte of CONTROL and CONFIG kinds counts as used. */
 #define PA_OPBYTE(fc) (((fc) == PA_FC_CONTROL || (fc) == PA_FC_CONFIG) ? 0xFFu : 0u)
-#define PA_X_MASKROW(k, fc, op, dlc, doc)                                               \
-  {(uint8_t)(PA_OPBYTE(fc) PA_FIELDS_##k(PA_XBM0)), (uint8_t)(0u PA_FIELDS_##k(PA_XBM1)), \
-   (uint8_t)(0u PA_FIELDS_##k(PA_XBM2)),           (uint8_t)(0u PA_FIELDS_##k(PA_XBM3)), \
-   (uint8_t)(0u PA_FIELDS_##k(PA_XBM4)),           (uint8_t)(0u PA_FIELDS_##k(PA_XBM5)), \
-   (uint8_t)(0u PA_FIELDS_##k(PA_XBM6)),           (uint8_t)(0u PA_FIELDS_##k(PA_XBM7))},
-/* Used bits of every data byte, per kind: anything else is reserved. */
-static const uint8_t pa_used[PA_K_COUNT][8] PA_ROM = {{0}, PA_KINDS(PA_X_MASKROW)};
-#undef PA_X_MASKROW
+#define PA_OPBYTE_OR(fc) | PA_OPBYTE(fc)
 
-/* Read width (1..32) bits at bit start; (start % 8) + width <= 32 for every field (tested). */
-static inline uint32_t pa_get_bits(const uint8_t* d, uint8_t start, uint8_t width) {
-  uint8_t first = (uint8_t)(start >> 3);
-  uint8_t last = (uint8_t)((start + width - 1u) >> 3);
-  uint32_t v = 0;
-  uint8_t i = (uint8_t)(last + 1u);
-  while (i-- > first) v = (v << 8) | d[i];
-  v >>= (start & 7u);
-  if (width < 32u) v &= (((uint32_t)1u << width) - 1u);
-  return v;
+#if defined(__GNUC__)
+#define PA_INLINE static inline __attribute__((always_inline))
+#else
+#define PA_INLINE static inline
+#endif
+
+/* Read width (1..32) bits at bit start; (start % 8) + width <= 32 for every field (tested).
+ * Always called with constants, so it folds to byte loads and one short 16-bit shift for the
+ * fields that fit 16 bits (the AVR shifts 32-bit values one bit per instruction). */
+PA_INLINE uint32_t pa_get_bits(const uint8_t* d, uint8_t start, uint8_t width) {
+  const uint8_t* p = d + (start >> 3);
+  uint8_t sh = (uint8_t)(start & 7u);
+  if (sh + width <= 8u) return (uint8_t)((uint8_t)(p[0] >> sh) & (uint8_t)(0xFFu >> (8u - width)));
+  if (sh + width <= 16u) {
+    uint16_t v = (uint16_t)(p[0] | ((uint16_t)p[1] << 8));
+    return (uint16_t)((uint16_t)(v >> sh) & (uint16_t)(0xFFFFu >> (16u - width)));
+  }
+  {
+    uint32_t v = (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16);
+    if (sh + width > 24u) v |= (uint32_t)p[3] << 24;
+    v >>= sh;
+    if (width < 32u) v &= (((uint32_t)1u << width) - 1u);
+    return v;
+  }
 }
 
 static inline void pa_put_bits(uint8_t* d, uint8_t start, uint8_t width, uint32_t v) {
@@ -90,17 +97,32 @@ static inline int32_t pa_field_value(uint32_t bits, uint8_t width, uint8_t sgn) 
 #define PA_X_GET(k, name, s, w, g, lo, hi, sc, u, doc)                        \
   m->f[PA_##k##_##name] = pa_field_value(pa_get_bits(fr->data, s, w), w, g); \
   if (!PA_IN_RANGE(m->f[PA_##k##_##name], w, g, lo, hi)) bad = 1;
-#define PA_X_DECODE_CASE(k, fc, op, dlc, doc) \
-  case PA_K_##k:                              \
+/* Reserved bits of byte b of kind k: constant masks from the field table. */
+#define PA_RSV(d, k, fc, X, b) ((d)[b] & (uint8_t) ~(uint8_t)(0u X(fc) PA_FIELDS_##k(PA_XBM##b)))
+#define PA_NOOP(fc) | 0u
+#define PA_X_DECODE_CASE(k, fc, op, dlc, doc)                                                  \
+  case PA_K_##k:                                                                               \
+    if (PA_RSV(fr->data, k, fc, PA_OPBYTE_OR, 0) | PA_RSV(fr->data, k, fc, PA_NOOP, 1) |        \
+        PA_RSV(fr->data, k, fc, PA_NOOP, 2) | PA_RSV(fr->data, k, fc, PA_NOOP, 3) |             \
+        PA_RSV(fr->data, k, fc, PA_NOOP, 4) | PA_RSV(fr->data, k, fc, PA_NOOP, 5) |             \
+        PA_RSV(fr->data, k, fc, PA_NOOP, 6) | PA_RSV(fr->data, k, fc, PA_NOOP, 7)) {            \
+      return PA_ERR_RESERVED;                                                                  \
+    }                                                                                          \
     PA_FIELDS_##k(PA_X_GET) break;
 
+/* (function code, opcode/form) -> kind: a switch the compiler turns into a jump table or a
+ * binary search, so the AVR RX path does not scan the kind table. */
+#define PA_X_CASE(k, fc, op, dlc, doc) \
+  case (((unsigned)(fc) << 8) | ((unsigned)(op)&0xFFu)): \
+    return PA_K_##k;
 static uint8_t pa_find_kind(uint8_t fc, uint8_t op) {
-  uint8_t k;
-  for (k = 1; k < PA_K_COUNT; ++k) {
-    if (PA_ROM_BYTE(&pa_kinds[k].fc) == fc && PA_ROM_BYTE(&pa_kinds[k].op) == op) return k;
+  switch (((unsigned)fc << 8) | op) {
+    PA_KINDS(PA_X_CASE)
+    default:
+      return PA_K_NONE;
   }
-  return PA_K_NONE;
 }
+#undef PA_X_CASE
 
 int pa_decode(const pa_frame* fr, pa_msg* m) {
   uint8_t i, fc, low, kind, dlc, bad = 0;
@@ -141,9 +163,6 @@ int pa_decode(const pa_frame* fr, pa_msg* m) {
   }
   dlc = PA_ROM_BYTE(&pa_kinds[kind].dlc);
   if (dlc != 0xFFu && fr->dlc != dlc) return PA_ERR_DLC;
-  for (i = 0; i < 8u; ++i) {
-    if (fr->data[i] & (uint8_t)~PA_ROM_BYTE(&pa_used[kind][i])) return PA_ERR_RESERVED;
-  }
   switch (kind) { PA_KINDS(PA_X_DECODE_CASE) default: break; }
   if (bad) {
     for (i = 0; i < PA_MAX_FIELDS; ++i) m->f[i] = 0;

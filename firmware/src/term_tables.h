@@ -8,12 +8,14 @@
 #include <avr/pgmspace.h> /* PROGMEM, pgm_read_word */
 #define PA_ROM PROGMEM
 #define PA_ROM_I16(p) ((int16_t)pgm_read_word(p))
+#define PA_ROM_U32(p) ((uint32_t)pgm_read_dword(p))
 #else
 #define PA_ROM
 #define PA_ROM_I16(p) (*(p))
+#define PA_ROM_U32(p) (*(p))
 #endif
 
-#define PA_COS_BITS 9   /* 512 entries per turn */
+#define PA_COS_BITS 9   /* 512 entries per quarter turn */
 #define PA_GAUSS_BITS 9 /* 512 entries over [0, 4) */
 
 extern const int16_t pa_cos_table[(1 << PA_COS_BITS) + 1] PA_ROM;

@@ -1,0 +1,15 @@
+/* Quadrature encoder on PC0/PC1 by pin-change interrupt, x4 decoding. */
+#ifndef PA_NANO_ENCODER_H
+#define PA_NANO_ENCODER_H
+
+#include <stdint.h> /* int32_t, uint8_t */
+
+extern volatile int32_t pa_enc_counter; /* use pa_enc_count() outside interrupts */
+
+void pa_enc_init(void);
+/* Count (atomic read). Positive = up. */
+int32_t pa_enc_count(void);
+/* Transitions where both channels changed between two interrupts (a missed edge): saturating. */
+uint8_t pa_enc_errors(void);
+
+#endif /* PA_NANO_ENCODER_H */

@@ -1,0 +1,20 @@
+# avrdude upload through the Nano's serial bootloader: PORT (default /dev/ttyUSB0), BAUD (default:
+# try 115200, the new Optiboot bootloader, then 57600, the old ATmegaBOOT).
+set(port "$ENV{PORT}")
+if(port STREQUAL "")
+  set(port /dev/ttyUSB0)
+endif()
+set(bauds "$ENV{BAUD}")
+if(bauds STREQUAL "")
+  set(bauds 115200 57600)
+endif()
+find_program(AVRDUDE avrdude REQUIRED)
+foreach(baud ${bauds})
+  message(STATUS "avrdude -c arduino -p m328p -P ${port} -b ${baud}")
+  execute_process(COMMAND ${AVRDUDE} -c arduino -p m328p -P ${port} -b ${baud} -D
+                          -U flash:w:${HEX}:i RESULT_VARIABLE rc)
+  if(rc EQUAL 0)
+    return()
+  endif()
+endforeach()
+message(FATAL_ERROR "avrdude could not reach a bootloader on ${port} at ${bauds} baud")

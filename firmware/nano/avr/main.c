@@ -1,0 +1,132 @@
+/* Nano module firmware: wires the MCP2515, encoder, DRV8871, timer and EEPROM to pa_module. */
+/*
+ * Receive path (INT0, level-triggered): mask INT0, re-enable interrupts (the encoder and the
+ * timer must not wait), drain both MCP2515 buffers through pa_module_rx() -> pa_core_handle(),
+ * unmask. Control path (main loop, every 16 ms): snapshot under cli (pa_module_sync), PID and
+ * the rest in pa_module_tick(), then drive the motor and send what it asked for.
+ */
+#include <avr/interrupt.h> /* ISR, sei, cli */
+#include <avr/io.h>        /* ports, EICRA, EIMSK */
+#include <avr/boot.h>      /* boot_signature_byte_get: the chip's lot/wafer/position bytes */
+#include <util/atomic.h>   /* ATOMIC_BLOCK */
+#include "board.h"         /* pins */
+#include "can_setup.h"     /* pa_can_timing_for, pa_can_filters_for */
+#include "config.h"        /* pa_nano_cfg, pa_cfg_* */
+#include "eeprom_store.h"  /* pa_ee_* */
+#include "encoder.h"       /* pa_enc_* */
+#include "mcp2515.h"       /* pa_mcp_* */
+#include "module.h"        /* pa_module, pa_module_* */
+#include "motor.h"         /* pa_motor_* */
+#include "spi.h"           /* pa_spi_init */
+#include "tick.h"          /* pa_tick_* */
+
+pa_module g_mod;
+
+/* Where the simavr harness (tests/firmware/simavr) finds what it checks: it reads these
+ * addresses by symbol instead of guessing the AVR struct layout. */
+__attribute__((used)) const void* const pa_probe[6] = {&g_mod.core.acc,      &g_mod.core.rx_overflows,
+                                 &g_mod.core.rejects,  &g_mod.core.frames,
+                                 (const void*)&pa_enc_counter, &g_mod.core.shown};
+
+static void on_frame(const pa_frame* fr) {
+  (void)pa_module_rx(&g_mod, fr);
+  PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
+}
+
+ISR(INT0_vect) {
+  PORTC |= _BV(PA_TRACE_ISR_BIT);
+  EIMSK &= (uint8_t)~_BV(INT0);
+  sei();
+  pa_mcp_drain(on_frame);
+  cli();
+  EIMSK |= _BV(INT0);
+  PORTC &= (uint8_t)~_BV(PA_TRACE_ISR_BIT);
+}
+
+/* A factory id for a blank EEPROM: FNV-1a over the signature row's serial bytes 0x0E..0x17
+ * (lot, wafer, die position), distinct per chip in practice; CFG_ASSIGN matches on it. */
+static uint32_t chip_uid(void) {
+  uint32_t h = 2166136261u;
+  uint8_t a;
+  for (a = 0x0E; a <= 0x17; ++a) {
+    h ^= boot_signature_byte_get(a);
+    h *= 16777619u;
+  }
+  return h;
+}
+
+static uint8_t lim_lo(void) { return (uint8_t)!(PA_LIM_PIN & _BV(PA_LIM_LO_BIT)); }
+static uint8_t lim_hi(void) { return (uint8_t)!(PA_LIM_PIN & _BV(PA_LIM_HI_BIT)); }
+
+static void can_start(const pa_nano_cfg* cfg) {
+  pa_can_timing t;
+  pa_can_filters f;
+  if (pa_can_timing_for(cfg->xtal_mhz, cfg->can_kbps, &t) < 0) {
+    (void)pa_can_timing_for(16, 1000, &t);
+  }
+  pa_can_filters_for(cfg->node, &f);
+  while (pa_mcp_init(&t, &f) != 0) {
+    /* No controller answering: keep the motor off and retry; nothing works without CAN. */
+  }
+}
+
+int main(void) {
+  static pa_nano_cfg cfg;
+  static uint8_t img[PA_CFG_SIZE];
+  pa_module_out out;
+  pa_module_in in;
+
+  DDRC |= _BV(PA_TRACE_FRAME_BIT) | _BV(PA_TRACE_ISR_BIT);
+  DDRC &= (uint8_t)~(_BV(PA_LIM_LO_BIT) | _BV(PA_LIM_HI_BIT));
+  PORTC |= _BV(PA_LIM_LO_BIT) | _BV(PA_LIM_HI_BIT); /* switches close to ground */
+  DDRD &= (uint8_t)~_BV(PD2);
+  PORTD |= _BV(PD2); /* MCP2515 INT is open drain on some boards */
+
+  pa_motor_init();
+  pa_ee_read(img);
+  if (pa_cfg_unpack(img, &cfg) != 0) pa_cfg_defaults(&cfg, chip_uid());
+  pa_module_init(&g_mod, &cfg);
+  pa_enc_init();
+  pa_tick_init();
+  pa_spi_init();
+  can_start(&cfg);
+
+  EICRA = 0; /* INT0 on low level: no edge to lose, it fires while any frame is waiting */
+  EIFR = _BV(INTF0);
+  EIMSK = _BV(INT0);
+  sei();
+
+  for (;;) {
+    in.lim_lo = lim_lo();
+    in.lim_hi = lim_hi();
+    pa_motor_guard(in.lim_lo, in.lim_hi);
+    (void)pa_ee_pump();
+    if (!pa_tick_take()) continue;
+
+    {
+      uint16_t ov = (uint16_t)(g_mod.core.rx_overflows + pa_mcp_take_overflows());
+      g_mod.core.rx_overflows = (uint8_t)(ov > 255u ? 255u : ov); /* saturating, as in FEEDBACK */
+    }
+    in.enc = pa_enc_count();
+    ATOMIC_BLOCK(ATOMIC_FORCEON) { pa_module_sync(&g_mod); }
+    pa_module_tick(&g_mod, &in, &out);
+    pa_motor_set(out.pwm, out.brake);
+    if (out.refilter) {
+      pa_can_filters f;
+      pa_can_filters_for(g_mod.cfg.node, &f);
+      (void)pa_mcp_set_filters(&f);
+    }
+    if (out.save) {
+      pa_module_cfg(&g_mod, &cfg);
+      pa_cfg_pack(&cfg, img);
+      pa_ee_start(img);
+    }
+    if (out.tx) {
+      pa_frame fr;
+      uint8_t b;
+      for (b = PA_TX_FEEDBACK; b <= PA_TX_IDENT; b = (uint8_t)(b << 1)) {
+        if ((out.tx & b) && pa_module_frame(&g_mod, b, &fr) == 0) (void)pa_mcp_send(&fr);
+      }
+    }
+  }
+}
