@@ -8,3 +8,56 @@ foreach(t ${DAEMON_UNIT_TESTS})
   gtest_discover_tests(${t} TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30)
 endforeach()
 target_compile_definitions(test_config PRIVATE PINARRAYD_DEFAULT_TOML="${PINARRAYD_SOURCE_DIR}/pinarrayd.toml")
+
+# The LCM bytes -> validation -> frame path under ASan/UBSan: the daemon's validation sources
+# and the shared C core compiled again with the sanitizers (the generated LCM types are headers).
+set(fuzz_srcs fuzz_plan_path.cpp ${PINARRAYD_SOURCE_DIR}/src/plan_validate.cpp
+    ${PINARRAYD_SOURCE_DIR}/src/layout.cpp)
+get_target_property(core_dir pinarray_core SOURCE_DIR)
+foreach(c protocol term_eval term_tables module_core)
+  list(APPEND fuzz_srcs ${core_dir}/src/${c}.c)
+endforeach()
+add_executable(fuzz_plan_path_asan ${fuzz_srcs})
+target_include_directories(fuzz_plan_path_asan PRIVATE ${PINARRAYD_SOURCE_DIR}/src ${core_dir}/include)
+target_link_libraries(fuzz_plan_path_asan PRIVATE pinarray_lcmtypes GTest::gtest_main)
+target_compile_options(fuzz_plan_path_asan PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=all
+                       -fno-omit-frame-pointer -O1)
+target_link_options(fuzz_plan_path_asan PRIVATE -fsanitize=address,undefined)
+set_source_files_properties(fuzz_plan_path.cpp ${PINARRAYD_SOURCE_DIR}/src/plan_validate.cpp
+                            ${PINARRAYD_SOURCE_DIR}/src/layout.cpp PROPERTIES COMPILE_OPTIONS "${PINARRAY_WARNINGS}")
+add_test(NAME daemon.fuzz_plan_path_asan COMMAND fuzz_plan_path_asan)
+set_tests_properties(daemon.fuzz_plan_path_asan PROPERTIES TIMEOUT 120 LABELS "sanitize"
+                     ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+
+# READY/WATCHDOG against the real binary.
+add_executable(test_notify test_notify.cpp)
+target_link_libraries(test_notify PRIVATE GTest::gtest_main)
+target_compile_options(test_notify PRIVATE ${PINARRAY_WARNINGS})
+target_compile_definitions(test_notify PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pinarrayd>")
+add_dependencies(test_notify pinarrayd)
+gtest_discover_tests(test_notify TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30)
+
+# End to end on the sim bus with the Python client over real LCM multicast.
+add_test(NAME daemon.e2e_sim_python_client
+         COMMAND ${PINARRAY_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/e2e_sim.py $<TARGET_FILE:pinarrayd>
+                 ${CMAKE_CURRENT_SOURCE_DIR}/../../tools/clients/send_plan.py)
+set_tests_properties(daemon.e2e_sim_python_client PROPERTIES TIMEOUT 90
+                     ENVIRONMENT "PYTHONPATH=${PINARRAY_LCM_PYTHONPATH}")
+
+# The systemd unit: systemd-analyze verify (the unit as installed, binary path rewritten to the
+# build tree so the check finds an executable).
+find_program(SYSTEMD_ANALYZE systemd-analyze)
+if(SYSTEMD_ANALYZE)
+  add_test(NAME daemon.systemd_unit_verify
+           COMMAND ${CMAKE_COMMAND} -DANALYZE=${SYSTEMD_ANALYZE}
+                   -DUNIT=${CMAKE_BINARY_DIR}/daemon/pinarrayd.service -DBIN=$<TARGET_FILE:pinarrayd>
+                   -DOUT=${CMAKE_CURRENT_BINARY_DIR}/unit-verify
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/verify_unit.cmake)
+endif()
+if(SYSTEMD_ANALYZE)
+  # Exposure of the hardened unit must stay <= 3.0 (threshold is in tenths).
+  add_test(NAME daemon.systemd_unit_security
+           COMMAND ${SYSTEMD_ANALYZE} security --offline=true --threshold=30 --no-pager
+                   ${CMAKE_CURRENT_BINARY_DIR}/unit-verify/pinarrayd.service)
+  set_tests_properties(daemon.systemd_unit_security PROPERTIES DEPENDS daemon.systemd_unit_verify)
+endif()
