@@ -1,0 +1,36 @@
+# Gaussian tracker: ball detection (OpenCV), calibration, estimation, the RBF controller, the
+# simulated camera + ball, the pinarray-tracker app and its benchmark.
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d video aruco)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_program(LCM_GEN lcm-gen REQUIRED)
+
+# The tracker's own status message (package pinarray), generated here until it joins lcmtypes/.
+set(TRACKER_GEN ${CMAKE_CURRENT_BINARY_DIR}/lcmgen)
+set(TRACKER_LCM ${CMAKE_CURRENT_SOURCE_DIR}/lcmtypes/pinarray_tracker_status_t.lcm)
+add_custom_command(OUTPUT ${TRACKER_GEN}/pinarray/tracker_status_t.hpp
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${TRACKER_GEN}
+  COMMAND ${LCM_GEN} --cpp --cpp-std c++11 --cpp-hpath ${TRACKER_GEN} ${TRACKER_LCM}
+  COMMAND ${LCM_GEN} --python --ppath ${TRACKER_GEN}/python ${TRACKER_LCM}
+  DEPENDS ${TRACKER_LCM} COMMENT "lcm-gen: pinarray.tracker_status_t")
+add_custom_target(pinarray_tracker_lcmgen DEPENDS ${TRACKER_GEN}/pinarray/tracker_status_t.hpp)
+
+add_library(pinarray_tracker STATIC
+  src/camera_model.cpp src/renderer.cpp src/detector.cpp)
+add_dependencies(pinarray_tracker pinarray_tracker_lcmgen)
+target_include_directories(pinarray_tracker PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_include_directories(pinarray_tracker SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS} ${TRACKER_GEN})
+target_link_libraries(pinarray_tracker PUBLIC pinarray::core pinarray_lcmtypes ${OpenCV_LIBS}
+                                       nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(pinarray_tracker PRIVATE ${PINARRAY_WARNINGS})
+add_library(pinarray::tracker ALIAS pinarray_tracker)
+
+#add_executable(pinarray-tracker apps/pinarray_tracker.cpp)
+#target_link_libraries(pinarray-tracker PRIVATE pinarray_tracker CLI11::CLI11)
+#target_compile_options(pinarray-tracker PRIVATE ${PINARRAY_WARNINGS})
+#install(TARGETS pinarray-tracker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+add_executable(bench_tracker bench/bench_tracker.cpp)
+target_link_libraries(bench_tracker PRIVATE pinarray_tracker benchmark::benchmark)
+target_compile_options(bench_tracker PRIVATE ${PINARRAY_WARNINGS})
