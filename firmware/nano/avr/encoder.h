@@ -11,5 +11,7 @@ void pa_enc_init(void);
 int32_t pa_enc_count(void);
 /* Transitions where both channels changed between two interrupts (a missed edge): saturating. */
 uint8_t pa_enc_errors(void);
+/* 1 if the lower limit switch closed since the last call, with the count at that edge. */
+uint8_t pa_enc_take_lo_hit(int32_t* count);
 
 #endif /* PA_NANO_ENCODER_H */

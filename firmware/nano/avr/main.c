@@ -1,9 +1,10 @@
 /* Nano module firmware: wires the MCP2515, encoder, DRV8871, timer and EEPROM to pa_module. */
 /*
- * Receive path (INT0, level-triggered): mask INT0, re-enable interrupts (the encoder and the
- * timer must not wait), drain both MCP2515 buffers through pa_module_rx() -> pa_core_handle(),
- * unmask. Control path (main loop, every 16 ms): snapshot under cli (pa_module_sync), PID and
- * the rest in pa_module_tick(), then drive the motor and send what it asked for.
+ * Receive path (INT0, falling edge): re-enable interrupts (the encoder and the timer must not
+ * wait) and drain both MCP2515 buffers through pa_module_rx() -> pa_core_handle() until INT is
+ * high (mcp2515.c explains the bus sharing with the main loop). Control path (main loop, every 16
+ * ms): snapshot under cli (pa_module_sync), PID and the rest in pa_module_tick(), then drive the
+ * motor and send what it asked for.
  */
 #include <avr/interrupt.h> /* ISR, sei, cli */
 #include <avr/io.h>        /* ports, EICRA, EIMSK */
@@ -24,9 +25,9 @@ pa_module g_mod;
 
 /* Where the simavr harness (tests/firmware/simavr) finds what it checks: it reads these
  * addresses by symbol instead of guessing the AVR struct layout. */
-__attribute__((used)) const void* const pa_probe[6] = {&g_mod.core.acc,      &g_mod.core.rx_overflows,
-                                 &g_mod.core.rejects,  &g_mod.core.frames,
-                                 (const void*)&pa_enc_counter, &g_mod.core.shown};
+__attribute__((used)) const void* const pa_probe[6] = {
+    &g_mod.core.acc,    &g_mod.core.rx_overflows,     &g_mod.core.rejects,
+    &g_mod.core.frames, (const void*)&pa_enc_counter, &g_mod.core.shown};
 
 static void on_frame(const pa_frame* fr) {
   (void)pa_module_rx(&g_mod, fr);
@@ -35,11 +36,7 @@ static void on_frame(const pa_frame* fr) {
 
 ISR(INT0_vect) {
   PORTC |= _BV(PA_TRACE_ISR_BIT);
-  EIMSK &= (uint8_t)~_BV(INT0);
-  sei();
-  pa_mcp_drain(on_frame);
-  cli();
-  EIMSK |= _BV(INT0);
+  pa_mcp_isr(); /* drains with interrupts enabled: the encoder never waits for it */
   PORTC &= (uint8_t)~_BV(PA_TRACE_ISR_BIT);
 }
 
@@ -55,8 +52,12 @@ static uint32_t chip_uid(void) {
   return h;
 }
 
-static uint8_t lim_lo(void) { return (uint8_t)!(PA_LIM_PIN & _BV(PA_LIM_LO_BIT)); }
-static uint8_t lim_hi(void) { return (uint8_t)!(PA_LIM_PIN & _BV(PA_LIM_HI_BIT)); }
+static uint8_t lim_lo(void) {
+  return (uint8_t) !(PA_LIM_PIN & _BV(PA_LIM_LO_BIT));
+}
+static uint8_t lim_hi(void) {
+  return (uint8_t) !(PA_LIM_PIN & _BV(PA_LIM_HI_BIT));
+}
 
 static void can_start(const pa_nano_cfg* cfg) {
   pa_can_timing t;
@@ -65,7 +66,7 @@ static void can_start(const pa_nano_cfg* cfg) {
     (void)pa_can_timing_for(16, 1000, &t);
   }
   pa_can_filters_for(cfg->node, &f);
-  while (pa_mcp_init(&t, &f) != 0) {
+  while (pa_mcp_init(&t, &f, on_frame) != 0) {
     /* No controller answering: keep the motor off and retry; nothing works without CAN. */
   }
 }
@@ -77,7 +78,7 @@ int main(void) {
   pa_module_in in;
 
   DDRC |= _BV(PA_TRACE_FRAME_BIT) | _BV(PA_TRACE_ISR_BIT);
-  DDRC &= (uint8_t)~(_BV(PA_LIM_LO_BIT) | _BV(PA_LIM_HI_BIT));
+  DDRC &= (uint8_t) ~(_BV(PA_LIM_LO_BIT) | _BV(PA_LIM_HI_BIT));
   PORTC |= _BV(PA_LIM_LO_BIT) | _BV(PA_LIM_HI_BIT); /* switches close to ground */
   DDRD &= (uint8_t)~_BV(PD2);
   PORTD |= _BV(PD2); /* MCP2515 INT is open drain on some boards */
@@ -91,7 +92,7 @@ int main(void) {
   pa_spi_init();
   can_start(&cfg);
 
-  EICRA = 0; /* INT0 on low level: no edge to lose, it fires while any frame is waiting */
+  EICRA = _BV(ISC01); /* INT0 on the falling edge; pa_mcp_poll() covers a frame already waiting */
   EIFR = _BV(INTF0);
   EIMSK = _BV(INT0);
   sei();
@@ -100,6 +101,7 @@ int main(void) {
     in.lim_lo = lim_lo();
     in.lim_hi = lim_hi();
     pa_motor_guard(in.lim_lo, in.lim_hi);
+    pa_mcp_poll();
     (void)pa_ee_pump();
     if (!pa_tick_take()) continue;
 
@@ -108,7 +110,10 @@ int main(void) {
       g_mod.core.rx_overflows = (uint8_t)(ov > 255u ? 255u : ov); /* saturating, as in FEEDBACK */
     }
     in.enc = pa_enc_count();
-    ATOMIC_BLOCK(ATOMIC_FORCEON) { pa_module_sync(&g_mod); }
+    in.lo_hit = pa_enc_take_lo_hit(&in.lo_hit_enc);
+    ATOMIC_BLOCK(ATOMIC_FORCEON) {
+      pa_module_sync(&g_mod);
+    }
     pa_module_tick(&g_mod, &in, &out);
     pa_motor_set(out.pwm, out.brake);
     if (out.refilter) {

@@ -1,8 +1,55 @@
 /* MCP2515 over SPI: the register-level half of the CAN link (setup, RX drain, TX). */
-#include "mcp2515.h"      /* MCP_*, pa_mcp_* */
-#include <avr/io.h>       /* EIMSK, INT0 */
-#include <util/delay.h>   /* _delay_us: oscillator start-up after RESET */
-#include "spi.h"          /* pa_spi_xfer, pa_spi_select, pa_spi_deselect */
+#include "mcp2515.h"       /* MCP_*, pa_mcp_* */
+#include <avr/interrupt.h> /* sei, cli */
+#include <avr/io.h>        /* PIND */
+#include <util/delay.h>    /* _delay_us: oscillator start-up after RESET */
+#include "spi.h"           /* pa_spi_xfer, pa_spi_select, pa_spi_deselect */
+
+/*
+ * Sharing the SPI bus between the receive interrupt and the main loop. The interrupt must not
+ * block the encoder, so it re-enables interrupts while it drains; INT0 stays enabled (edge
+ * triggered) and a nested INT0 returns at once while rx_busy is set. The main loop sets
+ * rx_busy around its own transactions instead of masking INT0 (a masked edge would have to be
+ * caught up later anyway), then serves whatever arrived meanwhile. INT is the chip's "frame
+ * waiting" level, so checking it with interrupts off before giving up the bus loses nothing.
+ */
+static volatile uint8_t rx_busy;
+static pa_mcp_rx_fn rx_handler;
+
+static void drain(void);
+
+/* Called with interrupts off and rx_busy clear; returns with interrupts off. */
+static void rx_service(void) {
+  rx_busy = 1;
+  for (;;) {
+    sei();
+    drain();
+    cli();
+    if (PIND & _BV(PD2)) break; /* INT high: nothing waiting */
+  }
+  rx_busy = 0;
+}
+
+void pa_mcp_isr(void) {
+  if (rx_busy) return; /* the drain in progress will find the frame */
+  rx_service();
+}
+
+static void lock(void) {
+  rx_busy = 1;
+} /* main loop only: no drain can be running */
+
+static void unlock(void) {
+  cli();
+  rx_busy = 0;
+  if (!(PIND & _BV(PD2))) rx_service();
+  sei();
+}
+
+void pa_mcp_poll(void) {
+  lock();
+  unlock();
+}
 
 uint8_t pa_mcp_read(uint8_t reg) {
   uint8_t v;
@@ -70,7 +117,8 @@ static void write_filters(const pa_can_filters* f) {
   for (i = 0; i < 6u; ++i) write_sid(filt_reg[i], f->filt[i]);
 }
 
-int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f) {
+int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f, pa_mcp_rx_fn on_frame) {
+  rx_handler = on_frame;
   pa_spi_select();
   pa_spi_xfer(MCP_RESET);
   pa_spi_deselect();
@@ -92,13 +140,13 @@ int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f) {
 
 int pa_mcp_set_filters(const pa_can_filters* f) {
   int r;
-  EIMSK &= (uint8_t)~_BV(INT0);
+  lock();
   r = set_mode(MCP_MODE_CONFIG);
   if (r == 0) {
     write_filters(f);
     r = set_mode(MCP_MODE_NORMAL);
   }
-  EIMSK |= _BV(INT0);
+  unlock();
   return r;
 }
 
@@ -124,8 +172,9 @@ static uint8_t read_rx(uint8_t instr, pa_frame* fr) {
 
 /* Arrival order: a frame only goes to RXB1 while RXB0 is full, so whatever RXB1 holds after
  * RXB0 was read is older than anything RXB0 receives next: read RXB0, then RXB1, repeat. */
-void pa_mcp_drain(void (*on_frame)(const pa_frame* fr)) {
+static void drain(void) {
   pa_frame fr;
+  pa_mcp_rx_fn on_frame = rx_handler;
   for (;;) {
     uint8_t st = read_status();
     if (!(st & (MCP_RX0IF | MCP_RX1IF))) return;
@@ -141,7 +190,7 @@ void pa_mcp_drain(void (*on_frame)(const pa_frame* fr)) {
 
 int pa_mcp_send(const pa_frame* fr) {
   uint8_t st, n, i;
-  EIMSK &= (uint8_t)~_BV(INT0); /* the receive interrupt shares the SPI bus */
+  lock(); /* the receive interrupt shares the SPI bus */
   st = read_status();
   /* READ STATUS bits 2, 4, 6: TXREQ of TXB0, TXB1, TXB2. */
   if (!(st & 0x04u)) {
@@ -151,7 +200,7 @@ int pa_mcp_send(const pa_frame* fr) {
   } else if (!(st & 0x40u)) {
     n = 2;
   } else {
-    EIMSK |= _BV(INT0);
+    unlock();
     return -1;
   }
   pa_spi_select();
@@ -166,17 +215,17 @@ int pa_mcp_send(const pa_frame* fr) {
   pa_spi_select();
   pa_spi_xfer(MCP_RTS(n));
   pa_spi_deselect();
-  EIMSK |= _BV(INT0);
+  unlock();
   return 0;
 }
 
 uint8_t pa_mcp_take_overflows(void) {
   uint8_t e, n = 0;
-  EIMSK &= (uint8_t)~_BV(INT0);
+  lock();
   e = pa_mcp_read(MCP_EFLG);
   if (e & MCP_EFLG_RX0OVR) ++n;
   if (e & MCP_EFLG_RX1OVR) ++n;
   if (n) pa_mcp_modify(MCP_EFLG, MCP_EFLG_RX0OVR | MCP_EFLG_RX1OVR, 0);
-  EIMSK |= _BV(INT0);
+  unlock();
   return n;
 }

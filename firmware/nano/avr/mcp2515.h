@@ -2,9 +2,9 @@
 #ifndef PA_NANO_MCP2515_H
 #define PA_NANO_MCP2515_H
 
-#include <stdint.h>             /* uint8_t */
-#include "pinarray/protocol.h"  /* pa_frame */
-#include "can_setup.h"          /* pa_can_timing, pa_can_filters */
+#include <stdint.h>            /* uint8_t */
+#include "pinarray/protocol.h" /* pa_frame */
+#include "can_setup.h"         /* pa_can_timing, pa_can_filters */
 
 /* SPI instructions (datasheet DS20001801, table 12-1). */
 #define MCP_RESET 0xC0u
@@ -46,14 +46,17 @@
 #define MCP_EFLG_RX1OVR 0x80u
 #define MCP_RXB0_BUKT 0x04u
 
-/* Reset, bit timing, filters, RXB0 rollover, RX interrupts, normal mode. 0 or -1 (no chip
- * answering, or it would not change mode). */
-int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f);
+typedef void (*pa_mcp_rx_fn)(const pa_frame* fr);
+
+/* Reset, bit timing, filters, RXB0 rollover, RX interrupts, normal mode; received frames go
+ * to on_frame. 0 or -1 (no chip answering, or it would not change mode). */
+int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f, pa_mcp_rx_fn on_frame);
+/* Body of the INT0 interrupt (falling edge of the MCP2515's INT). */
+void pa_mcp_isr(void);
+/* From the main loop: serve frames whose edge was swallowed while the bus was locked. */
+void pa_mcp_poll(void);
 /* Reprogram the filters (node id changed): config mode, filters, normal mode. */
 int pa_mcp_set_filters(const pa_can_filters* f);
-/* Drain both receive buffers in arrival order, calling on_frame for each standard data frame;
- * returns when no receive flag is set. Runs in the INT0 interrupt. */
-void pa_mcp_drain(void (*on_frame)(const pa_frame* fr));
 /* Queue a frame in a free TX buffer (LOAD TX BUFFER + RTS). 0, or -1 if all three are busy. */
 int pa_mcp_send(const pa_frame* fr);
 /* Read and clear the RX overflow flags: number of overflow flags that were set (0..2). */

@@ -5,7 +5,7 @@
 static int16_t duty_now;
 
 void pa_motor_init(void) {
-  PORTD &= (uint8_t)~(_BV(PD5) | _BV(PD6));
+  PORTD &= (uint8_t) ~(_BV(PD5) | _BV(PD6));
   DDRD |= _BV(PD5) | _BV(PD6);
   TCCR0A = _BV(WGM01) | _BV(WGM00); /* fast PWM, outputs disconnected until a duty is set */
   TCCR0B = _BV(CS00);               /* no prescaler: 16 MHz / 256 = 62.5 kHz, inaudible */
@@ -24,7 +24,7 @@ void pa_motor_set(int16_t duty, uint8_t brake) {
     duty_now = 0;
     return;
   }
-  PORTD &= (uint8_t)~(_BV(PD5) | _BV(PD6));
+  PORTD &= (uint8_t) ~(_BV(PD5) | _BV(PD6));
   if (duty > 0) {
     OCR0A = (uint8_t)duty;
     a |= _BV(COM0A1); /* non-inverting on IN1 */
@@ -41,4 +41,6 @@ void pa_motor_guard(uint8_t lim_lo, uint8_t lim_hi) {
   if ((duty_now < 0 && lim_lo) || (duty_now > 0 && lim_hi)) pa_motor_set(0, 0);
 }
 
-int16_t pa_motor_duty(void) { return duty_now; }
+int16_t pa_motor_duty(void) {
+  return duty_now;
+}

@@ -15,7 +15,11 @@ static inline uint8_t pa_spi_xfer(uint8_t b) {
   }
   return SPDR;
 }
-static inline void pa_spi_select(void) { PA_CS_PORT &= (uint8_t)~_BV(PA_CS_BIT); }
-static inline void pa_spi_deselect(void) { PA_CS_PORT |= _BV(PA_CS_BIT); }
+static inline void pa_spi_select(void) {
+  PA_CS_PORT &= (uint8_t)~_BV(PA_CS_BIT);
+}
+static inline void pa_spi_deselect(void) {
+  PA_CS_PORT |= _BV(PA_CS_BIT);
+}
 
 #endif /* PA_NANO_SPI_H */

@@ -12,7 +12,9 @@ void pa_tick_init(void) {
   TIMSK1 = _BV(OCIE1A);
 }
 
-ISR(TIMER1_COMPA_vect) { ++ticks; }
+ISR(TIMER1_COMPA_vect) {
+  ++ticks;
+}
 
 uint8_t pa_tick_take(void) {
   uint8_t t;

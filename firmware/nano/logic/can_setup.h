@@ -13,7 +13,7 @@ extern "C" {
 #endif
 
 typedef struct pa_can_timing {
-  uint8_t cnf1, cnf2, cnf3; /* MCP2515 register values */
+  uint8_t cnf1, cnf2, cnf3;                      /* MCP2515 register values */
   uint8_t brp, prseg, ps1, ps2, sjw, tq_per_bit; /* decoded, for logs and tests */
 } pa_can_timing;
 

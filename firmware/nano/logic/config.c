@@ -41,7 +41,9 @@ static void put16(uint8_t* p, uint16_t v) {
   p[0] = (uint8_t)v;
   p[1] = (uint8_t)(v >> 8);
 }
-static uint16_t get16(const uint8_t* p) { return (uint16_t)(p[0] | ((uint16_t)p[1] << 8)); }
+static uint16_t get16(const uint8_t* p) {
+  return (uint16_t)(p[0] | ((uint16_t)p[1] << 8));
+}
 
 void pa_cfg_pack(const pa_nano_cfg* c, uint8_t img[PA_CFG_SIZE]) {
   uint8_t i;
@@ -103,8 +105,8 @@ int pa_cfg_unpack(const uint8_t img[PA_CFG_SIZE], pa_nano_cfg* c) {
   kbps = t.can_kbps;
   /* A valid CRC over nonsense is still nonsense: check what would break the module. */
   if (t.node == 0u || t.node > 127u || t.col > t.cols_m1 || t.row > t.rows_m1 ||
-      t.lim_min > t.lim_max || t.cpr == 0u || t.pitch_um == 0u || t.stroke_um == 0u || t.stroke_um > 1000000u ||
-      (kbps != 125u && kbps != 250u && kbps != 500u && kbps != 1000u) ||
+      t.lim_min > t.lim_max || t.cpr == 0u || t.pitch_um == 0u || t.stroke_um == 0u ||
+      t.stroke_um > 1000000u || (kbps != 125u && kbps != 250u && kbps != 500u && kbps != 1000u) ||
       (t.xtal_mhz != 8u && t.xtal_mhz != 16u)) {
     return -1;
   }
@@ -115,7 +117,7 @@ int pa_cfg_unpack(const uint8_t img[PA_CFG_SIZE], pa_nano_cfg* c) {
 uint32_t pa_cfg_counts_per_stroke(const pa_nano_cfg* c) {
   uint32_t pitch = c->pitch_um ? c->pitch_um : 1u;
   /* Whole turns, then the fraction: cpr x (stroke % pitch) < 2^32, no 64-bit arithmetic. */
-  uint32_t n = (uint32_t)c->cpr * (c->stroke_um / pitch) +
-               (uint32_t)c->cpr * (c->stroke_um % pitch) / pitch;
+  uint32_t n =
+      (uint32_t)c->cpr * (c->stroke_um / pitch) + (uint32_t)c->cpr * (c->stroke_um % pitch) / pitch;
   return n ? n : 1u;
 }

@@ -24,23 +24,23 @@ extern "C" {
 #define PA_NANO_XTAL_MHZ 16 /* MCP2515 crystal: boards come with 8 or 16 MHz */
 #endif
 
-#define PA_CFG_MAGIC 0x50u   /* 'P' */
+#define PA_CFG_MAGIC 0x50u /* 'P' */
 #define PA_CFG_VERSION 1u
-#define PA_CFG_SIZE 42u      /* bytes of the EEPROM image, CRC included */
+#define PA_CFG_SIZE 42u /* bytes of the EEPROM image, CRC included */
 
 typedef struct pa_nano_cfg {
-  uint32_t uid;            /* unique id, answered in IDENT, matched by CFG_ASSIGN */
-  uint8_t node;            /* 1..127, 127 = unassigned */
-  uint8_t col, row;        /* module coordinates */
+  uint32_t uid;     /* unique id, answered in IDENT, matched by CFG_ASSIGN */
+  uint8_t node;     /* 1..127, 127 = unassigned */
+  uint8_t col, row; /* module coordinates */
   uint8_t cols_m1, rows_m1;
-  uint16_t level;          /* hu shown for a zero accumulator */
+  uint16_t level;            /* hu shown for a zero accumulator */
   uint16_t lim_min, lim_max; /* soft limits, hu */
-  uint16_t timeout_ms;     /* command timeout, 0 = none */
-  uint16_t kp, ki, kd;     /* Q8.8, units as CFG_PID */
-  uint16_t cpr;            /* encoder counts per output (lead screw) revolution */
-  uint16_t pitch_um;       /* lead screw pitch */
-  uint32_t stroke_um;      /* usable stroke between the limit switches */
-  uint8_t homing_pwm;      /* 0..255 duty while homing (downwards) */
+  uint16_t timeout_ms;       /* command timeout, 0 = none */
+  uint16_t kp, ki, kd;       /* Q8.8, units as CFG_PID */
+  uint16_t cpr;              /* encoder counts per output (lead screw) revolution */
+  uint16_t pitch_um;         /* lead screw pitch */
+  uint32_t stroke_um;        /* usable stroke between the limit switches */
+  uint8_t homing_pwm;        /* 0..255 duty while homing (downwards) */
   uint16_t homing_timeout_ms;
   uint16_t can_kbps;       /* 125, 250, 500, 1000 */
   uint8_t xtal_mhz;        /* 8 or 16 */

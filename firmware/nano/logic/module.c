@@ -160,13 +160,13 @@ void pa_module_tick(pa_module* m, const pa_module_in* in, pa_module_out* out) {
           m->status |= PA_FLAG_FAULT; /* switch never closed: broken wire or jammed screw */
           go_idle(m);
         } else {
-          pwm = (int16_t)-(int16_t)m->cfg.homing_pwm;
+          pwm = (int16_t) - (int16_t)m->cfg.homing_pwm;
         }
       }
     }
     if (m->mode == PA_MODE_RUN) {
-      int32_t target = (m->status & PA_FLAG_TIMEOUT) ? m->hold
-                                                      : pa_module_hu_to_counts(m, s->target);
+      int32_t target =
+          (m->status & PA_FLAG_TIMEOUT) ? m->hold : pa_module_hu_to_counts(m, s->target);
       pwm = pa_pid_update(&m->pid, target, m->pos, in->lim_lo, in->lim_hi);
     }
   }
@@ -199,8 +199,7 @@ void pa_module_tick(pa_module* m, const pa_module_in* in, pa_module_out* out) {
 }
 
 static uint8_t flags_of(const pa_module* m) {
-  return (uint8_t)((m->snap.flags & (PA_FLAG_ENABLED | PA_FLAG_ESTOP | PA_FLAG_HOLD)) |
-                   m->status);
+  return (uint8_t)((m->snap.flags & (PA_FLAG_ENABLED | PA_FLAG_ESTOP | PA_FLAG_HOLD)) | m->status);
 }
 
 int pa_module_frame(pa_module* m, uint8_t which, pa_frame* fr) {

@@ -27,28 +27,28 @@ enum pa_mode { PA_MODE_IDLE = 0, PA_MODE_HOMING = 1, PA_MODE_RUN = 2 };
 enum pa_tx { PA_TX_FEEDBACK = 0x01, PA_TX_HEARTBEAT = 0x02, PA_TX_IDENT = 0x04 };
 
 typedef struct pa_module_in {
-  int32_t enc;    /* encoder count, free running */
-  uint8_t lim_lo; /* lower limit switch pressed */
-  uint8_t lim_hi; /* upper limit switch pressed */
-  uint8_t lo_hit; /* the lower switch closed since the last tick ... */
+  int32_t enc;        /* encoder count, free running */
+  uint8_t lim_lo;     /* lower limit switch pressed */
+  uint8_t lim_hi;     /* upper limit switch pressed */
+  uint8_t lo_hit;     /* the lower switch closed since the last tick ... */
   int32_t lo_hit_enc; /* ... at this encoder count (latched in the encoder interrupt): homing
                        * zeroes there, not where the slider stopped after overrunning it */
 } pa_module_in;
 
 typedef struct pa_module_out {
-  int16_t pwm;     /* -255..255: > 0 drives up (away from the lower switch) */
-  uint8_t brake;   /* 1: both bridge inputs high (e-stop); pwm is 0 then */
-  uint8_t tx;      /* PA_TX_* bits */
+  int16_t pwm;      /* -255..255: > 0 drives up (away from the lower switch) */
+  uint8_t brake;    /* 1: both bridge inputs high (e-stop); pwm is 0 then */
+  uint8_t tx;       /* PA_TX_* bits */
   uint8_t refilter; /* node id changed: reprogram the acceptance filters */
-  uint8_t save;    /* write pa_module_cfg() to EEPROM */
+  uint8_t save;     /* write pa_module_cfg() to EEPROM */
 } pa_module_out;
 
 /* What the control side sees of the receive side, copied atomically. */
 typedef struct pa_module_snap {
   uint32_t frames;
-  uint16_t target;     /* hu */
-  uint8_t flags;       /* pa_core flags: ENABLED, ESTOP, HOLD */
-  uint8_t pending;     /* PA_ACT_* since the last sync */
+  uint16_t target; /* hu */
+  uint8_t flags;   /* pa_core flags: ENABLED, ESTOP, HOLD */
+  uint8_t pending; /* PA_ACT_* since the last sync */
   uint8_t node;
   uint8_t feedback_period;
   uint16_t timeout_ms;
@@ -59,22 +59,22 @@ typedef struct pa_module_snap {
 } pa_module_snap;
 
 typedef struct pa_module {
-  pa_core core;           /* receive side (interrupt) */
+  pa_core core;             /* receive side (interrupt) */
   volatile uint8_t pending; /* PA_ACT_* accumulated by pa_module_rx */
-  pa_module_snap snap;    /* control side from here on */
+  pa_module_snap snap;      /* control side from here on */
   pa_nano_cfg cfg;
   pa_pid pid;
-  uint32_t cps;           /* encoder counts per stroke */
-  int32_t zero;           /* encoder count at the lower limit switch */
-  int32_t pos;            /* counts above the lower limit (valid when homed) */
-  int32_t hold;           /* counts held while timed out */
+  uint32_t cps; /* encoder counts per stroke */
+  int32_t zero; /* encoder count at the lower limit switch */
+  int32_t pos;  /* counts above the lower limit (valid when homed) */
+  int32_t hold; /* counts held while timed out */
   uint32_t last_frames;
   uint16_t idle_ms, homing_ms, fb_ms, hb_ms, ms;
   uint16_t uptime_s;
-  uint8_t status;         /* PA_FLAG_HOMED, LIMIT_LO, LIMIT_HI, TIMEOUT, FAULT */
-  uint8_t mode;           /* enum pa_mode */
+  uint8_t status; /* PA_FLAG_HOMED, LIMIT_LO, LIMIT_HI, TIMEOUT, FAULT */
+  uint8_t mode;   /* enum pa_mode */
   uint8_t fb_seq;
-  int16_t pwm;            /* last command */
+  int16_t pwm; /* last command */
 } pa_module;
 
 void pa_module_init(pa_module* m, const pa_nano_cfg* cfg);

@@ -4,7 +4,9 @@
 #define PA_TERM_MAX ((int32_t)1 << 24) /* each term clamped before the sum: no int32 overflow */
 #define PA_INTEG_MAX 16383L            /* ki (< 2^16) x integ stays below 2^30 */
 
-static int32_t clamp32(int32_t v, int32_t lim) { return v > lim ? lim : (v < -lim ? -lim : v); }
+static int32_t clamp32(int32_t v, int32_t lim) {
+  return v > lim ? lim : (v < -lim ? -lim : v);
+}
 
 void pa_pid_init(pa_pid* p, uint16_t kp, uint16_t ki, uint16_t kd) {
   p->kp = kp;

@@ -22,7 +22,7 @@ typedef struct pa_pid {
   uint16_t kp, ki, kd; /* Q8.8 */
   int32_t integ;       /* sum of errors, counts x ticks */
   int32_t prev_pos;
-  uint8_t primed;      /* prev_pos valid */
+  uint8_t primed; /* prev_pos valid */
 } pa_pid;
 
 void pa_pid_init(pa_pid* p, uint16_t kp, uint16_t ki, uint16_t kd);
@@ -30,8 +30,7 @@ void pa_pid_init(pa_pid* p, uint16_t kp, uint16_t ki, uint16_t kd);
 void pa_pid_reset(pa_pid* p);
 /* One period: duty for target and measured position (counts). block_neg/block_pos: a limit
  * switch forbids that direction (the output is forced to 0 there, and counts as saturated). */
-int16_t pa_pid_update(pa_pid* p, int32_t target, int32_t pos, uint8_t block_neg,
-                      uint8_t block_pos);
+int16_t pa_pid_update(pa_pid* p, int32_t target, int32_t pos, uint8_t block_neg, uint8_t block_pos);
 
 #ifdef __cplusplus
 }
