@@ -216,7 +216,12 @@ void h_run_until(harness* h, uint64_t cycle) {
         f->polluted = 1;
       }
     }
-    avr_run(avr);
+    {
+      uint32_t pc0 = avr->pc;
+      uint64_t c0 = avr->cycle;
+      avr_run(avr);
+      if (h->on_step) h->on_step(h, pc0, avr->cycle - c0);
+    }
     for (i = 0; i < h->nfn; ++i) {
       h_fn* f = &h->fn[i];
       if (f->active && sp(avr) > f->sp0) { /* returned */

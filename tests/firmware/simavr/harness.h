@@ -44,6 +44,8 @@ typedef struct harness {
   int nfn;
   uint32_t probe; /* data address of pa_probe[] */
   uint32_t end_bss;
+  /* Optional: called after every instruction with its address and cycles (profiling). */
+  void (*on_step)(struct harness* h, uint32_t pc, uint64_t cycles);
 } harness;
 
 int h_init(harness* h, const char* elf, const uint8_t* eeprom, int eesize);

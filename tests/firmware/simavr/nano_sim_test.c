@@ -104,17 +104,6 @@ static void test_boot(void) {
   CHECK(h->mcp.reg[0x2B] == 0x03, "CANINTE RX0IE|RX1IE, got %02x", h->mcp.reg[0x2B]);
   CHECK(h->mcp.reg[0x60] & 0x04, "RXB0 BUKT");
   pa_can_filters_for(127, &f); /* blank EEPROM: unassigned node 127 */
-  for (i = 0; i < 2048; ++i) {
-    pa_frame fr;
-    int want = pa_can_filters_accept(&f, (uint16_t)i);
-    uint32_t acc0 = H.mcp.accepted;
-    memset(&fr, 0, sizeof fr);
-    fr.id = (uint16_t)i;
-    /* Probe the simulated chip's filters as programmed (no delivery to the firmware: config
-     * mode would drop it, so compare the filter rule directly). */
-    (void)acc0;
-    (void)want;
-  }
   /* Filters as registers. */
   {
     static const uint8_t regs[8] = {0x20, 0x24, 0x00, 0x04, 0x08, 0x10, 0x14, 0x18};
@@ -402,6 +391,63 @@ static void test_stream(int nframes, double enc_rev_s) {
   CHECK(h_stack_used(h) < 0x900 - (int)h->end_bss - 128, "stack within 128 B of .bss");
 }
 
+/* --- profile: where the cycles of pa_core_handle go, per form ---------------------------- */
+static uint64_t prof_cycles[4096];
+static int prof_fn = -1;
+static uint32_t prof_addr[4096];
+static const char* prof_name[4096];
+static int prof_n;
+
+static void prof_step(harness* h, uint32_t pc, uint64_t cycles) {
+  int lo = 0, hi = prof_n - 1;
+  if (!h->fn[prof_fn].active) return;
+  while (lo < hi) { /* last symbol at or below pc */
+    int mid = (lo + hi + 1) / 2;
+    if (prof_addr[mid] <= pc) lo = mid;
+    else hi = mid - 1;
+  }
+  prof_cycles[lo] += cycles;
+}
+
+static int by_addr(const void* a, const void* b) {
+  const avr_symbol_t* x = *(const avr_symbol_t* const*)a;
+  const avr_symbol_t* y = *(const avr_symbol_t* const*)b;
+  return x->addr < y->addr ? -1 : x->addr > y->addr;
+}
+
+static void test_profile(void) {
+  harness* h = &H;
+  pa_frame forms[6];
+  int nf = form_frames(forms), i, k;
+  static avr_symbol_t* syms[4096];
+  CHECK(boot(h, 1) == 0, "boot");
+  for (k = 0, prof_n = 0; k < (int)h->fw.symbolcount && prof_n < 4096; ++k) {
+    if (h->fw.symbol[k]->addr < 0x8000) syms[prof_n++] = h->fw.symbol[k];
+  }
+  qsort(syms, (size_t)prof_n, sizeof syms[0], by_addr);
+  for (k = 0; k < prof_n; ++k) {
+    prof_addr[k] = syms[k]->addr;
+    prof_name[k] = syms[k]->symbol;
+  }
+  prof_fn = h_track(h, "pa_core_handle");
+  h->on_step = prof_step;
+  for (i = 0; i < nf; ++i) {
+    pa_msg m;
+    uint64_t total = 0;
+    memset(prof_cycles, 0, sizeof prof_cycles);
+    pa_decode(&forms[i], &m);
+    h_queue(h, &forms[i], h->avr->cycle);
+    h_run_ms(h, 0.5);
+    for (k = 0; k < prof_n; ++k) total += prof_cycles[k];
+    printf("%s: pa_core_handle %llu cycles:", pa_kind_name(m.kind), (unsigned long long)total);
+    for (k = 0; k < prof_n; ++k) {
+      if (prof_cycles[k] >= 20) printf(" %s %llu", prof_name[k], (unsigned long long)prof_cycles[k]);
+    }
+    printf("\n");
+  }
+  h->on_step = 0;
+}
+
 int main(int argc, char** argv) {
   const char* what;
   if (argc < 3) {
@@ -416,6 +462,8 @@ int main(int argc, char** argv) {
     test_boot();
   } else if (!strcmp(what, "control")) {
     test_control();
+  } else if (!strcmp(what, "profile")) {
+    test_profile();
   } else if (!strcmp(what, "cycles")) {
     test_cycles();
   } else if (!strcmp(what, "stream")) {
