@@ -1,0 +1,85 @@
+// Matching pursuit engines (Mallat & Zhang) over the modules' Gabor atoms, with MPTK-style local
+// correlation updates: after each atom only the windows that overlap it are recomputed.
+#pragma once
+
+#include <memory>  // std::unique_ptr
+#include <vector>  // std::vector
+
+#include <Eigen/Core>  // Eigen::VectorXd
+
+#include "pinarray/planners/gabor.hpp"  // Gabor1D, Gabor2D
+
+namespace pinarray::planners {
+
+// The discrete dictionary of the matching step. Scales s = min_scale * 2^j up to max_scale
+// (0: a quarter of the array), plus the pure cosines (no envelope). A window of scale s is
+// 2^ceil(log2(8 s / sqrt(pi))) long, the smallest power of two that holds the whole envelope;
+// positions are max(1, round(hop * s)) apart; frequencies are the FFT bins of the window folded
+// `fold` times (fold 1: bins 1/L, fold 2: 2/L ...), so every atom's frequency field is exact.
+struct MpDictionary {
+  double min_scale = 0.5;
+  double max_scale = 0.0;
+  double hop = 0.5;
+  int fold = 2;
+  bool cosines = true;
+};
+
+// One atom found by the matching step (before any pursuit refinement).
+struct MpMatch {
+  Gabor1D atom;
+  double energy = 0.0;  // squared norm it removes from the residual
+};
+
+class Mp1D {
+ public:
+  Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict = {});
+  ~Mp1D();
+  Mp1D(const Mp1D&) = delete;
+  Mp1D& operator=(const Mp1D&) = delete;
+
+  int size() const;
+  long atoms() const;  // discrete dictionary size (real atoms up to phase)
+  // Matching step: the dictionary atom removing the most energy, phase and amplitude in closed form.
+  MpMatch match() const;
+  // Best phase and amplitude for given scale, position and frequency on the residual.
+  MpMatch fit(double s, double p, double xi) const;
+  // Pursuit step: continuous refinement of scale, position and frequency from a match.
+  MpMatch refine(const MpMatch& m) const;
+  // residual[n0 + i] -= delta[i] (wrapping); recomputes only the windows it touches.
+  void subtract(int n0, const double* delta, int len);
+  void reset(const Eigen::VectorXd& residual);  // full recomputation
+  const Eigen::VectorXd& residual() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct Mp2DMatch {
+  Gabor2D atom;
+  double energy = 0.0;
+};
+
+// The same over (x, y) with separable, isotropic, non-periodic windows; frequencies (kx >= 0, ky).
+class Mp2D {
+ public:
+  Mp2D(const Eigen::VectorXd& signal, int rows, int cols, const MpDictionary& dict = {});
+  ~Mp2D();
+  Mp2D(const Mp2D&) = delete;
+  Mp2D& operator=(const Mp2D&) = delete;
+
+  long atoms() const;
+  Mp2DMatch match() const;
+  Mp2DMatch fit(double s, double px, double py, double kx, double ky) const;
+  Mp2DMatch refine(const Mp2DMatch& m) const;
+  // residual over the rectangle (row major) -= delta
+  void subtract(const Rect& r, const double* delta);
+  void reset(const Eigen::VectorXd& residual);
+  const Eigen::VectorXd& residual() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pinarray::planners

@@ -1,0 +1,95 @@
+// The displayed shape from the modules' own term evaluation, module by module.
+#include "pinarray/planners/predict.hpp"
+
+#include <stdexcept>  // std::invalid_argument
+
+namespace pinarray::planners {
+
+Predictor::Predictor(int rows, int cols) : rows_(rows), cols_(cols) {
+  if (rows < 1 || cols < 1 || rows > 256 || cols > 256)
+    throw std::invalid_argument("array size must be 1..256 x 1..256");
+  geom_.resize(static_cast<size_t>(rows * cols));
+  acc_.assign(static_cast<size_t>(rows * cols), 0);
+  for (int y = 0; y < rows; ++y)
+    for (int x = 0; x < cols; ++x)
+      pa_geom_init(&geom_[static_cast<size_t>(y * cols + x)], static_cast<uint8_t>(x),
+                   static_cast<uint8_t>(y), static_cast<uint16_t>(cols), static_cast<uint16_t>(rows));
+}
+
+void Predictor::apply(const pa_msg& m) {
+  if (m.kind == PA_K_SETPOINT) {
+    // pa_core: node n + 1 is raster module n (the planner's addressing convention).
+    const int n = static_cast<int>(m.node) - 1;
+    if (n >= 0 && n < size()) acc_[static_cast<size_t>(n)] = m.f[PA_SETPOINT_VALUE];
+    return;
+  }
+  if (m.kind == PA_K_CTL_CLEAR) {
+    acc_.assign(acc_.size(), 0);
+    return;
+  }
+  if (!pa_kind_is_term(m.kind)) return;
+  for (int n = 0; n < size(); ++n) {
+    auto& a = acc_[static_cast<size_t>(n)];
+    if (m.replace) a = 0;
+    a += pa_eval(&geom_[static_cast<size_t>(n)], &m);
+  }
+}
+
+void Predictor::eval_range(const pa_msg& m, int n0, int len, std::vector<int32_t>& out) const {
+  const int N = size();
+  out.resize(static_cast<size_t>(len));
+  int n = ((n0 % N) + N) % N;
+  for (int i = 0; i < len; ++i) {
+    out[static_cast<size_t>(i)] = pa_eval(&geom_[static_cast<size_t>(n)], &m);
+    if (++n == N) n = 0;
+  }
+}
+
+void Predictor::add_range(int n0, const std::vector<int32_t>& c) {
+  const int N = size();
+  int n = ((n0 % N) + N) % N;
+  for (int32_t v : c) {
+    acc_[static_cast<size_t>(n)] += v;
+    if (++n == N) n = 0;
+  }
+}
+
+void Predictor::eval_rect(const pa_msg& m, int x0, int y0, int w, int h,
+                          std::vector<int32_t>& out) const {
+  out.assign(static_cast<size_t>(w * h), 0);
+  for (int j = 0; j < h; ++j) {
+    const int y = y0 + j;
+    if (y < 0 || y >= rows_) continue;
+    for (int i = 0; i < w; ++i) {
+      const int x = x0 + i;
+      if (x < 0 || x >= cols_) continue;
+      out[static_cast<size_t>(j * w + i)] = pa_eval(&geom_[static_cast<size_t>(y * cols_ + x)], &m);
+    }
+  }
+}
+
+void Predictor::add_rect(int x0, int y0, int w, int h, const std::vector<int32_t>& c) {
+  for (int j = 0; j < h; ++j) {
+    const int y = y0 + j;
+    if (y < 0 || y >= rows_) continue;
+    for (int i = 0; i < w; ++i) {
+      const int x = x0 + i;
+      if (x < 0 || x >= cols_) continue;
+      acc_[static_cast<size_t>(y * cols_ + x)] += c[static_cast<size_t>(j * w + i)];
+    }
+  }
+}
+
+Eigen::VectorXd Predictor::shape() const {
+  Eigen::VectorXd s(size());
+  for (int n = 0; n < size(); ++n) s(n) = acc_[static_cast<size_t>(n)] / double(PA_HU_PER_STROKE);
+  return s;
+}
+
+double Predictor::rel_error(const Eigen::VectorXd& f) const {
+  const double nf = f.norm();
+  if (nf == 0.0) return 0.0;
+  return (f - shape()).norm() / nf;
+}
+
+}  // namespace pinarray::planners
