@@ -16,7 +16,9 @@ add_custom_command(OUTPUT ${TRACKER_GEN}/pinarray/tracker_status_t.hpp
 add_custom_target(pinarray_tracker_lcmgen DEPENDS ${TRACKER_GEN}/pinarray/tracker_status_t.hpp)
 
 add_library(pinarray_tracker STATIC
-  src/camera_model.cpp src/renderer.cpp src/detector.cpp)
+  src/camera_model.cpp src/renderer.cpp src/detector.cpp src/calibration.cpp src/frame_source.cpp
+  src/estimator.cpp src/trajectory.cpp src/controller.cpp src/surface.cpp src/ball_physics.cpp
+  src/sim_camera.cpp src/tracker_loop.cpp src/closed_loop_sim.cpp src/plot.cpp)
 add_dependencies(pinarray_tracker pinarray_tracker_lcmgen)
 target_include_directories(pinarray_tracker PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
