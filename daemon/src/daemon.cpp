@@ -183,7 +183,7 @@ void Daemon::rx_loop() {
       const int64_t now = mono_ns();
       if (now - last_reopen_try > 100000000LL) {
         last_reopen_try = now;
-        if (bus_->reopen()) sched_->restart_shape();
+        bus_->reopen();  // the scheduler sees the reopen count and re-sends the shape
       }
     }
     RxFrame rx{};

@@ -223,11 +223,8 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
       }
       sleep_until(mono_ns() + 100000000LL);
     }
+    // The loop sees the reopen count change and restarts the shape (once, whoever reopened).
     std::lock_guard<std::mutex> lk(mu_);
-    if (!plan_.frames.empty()) {
-      plan_pos_ = 0;
-      ++counters_.restarts;
-    }
     if (plan_id == 0) commands_.push_front(f);  // a command is re-sent itself
     return;
   }
@@ -246,9 +243,20 @@ void Scheduler::run() {
       if (stopping_) return;
     }
     int64_t t_msg = cfg_.t_msg_ns;
+    const int64_t reopens = bus_.counters().reopens;
     {
       std::unique_lock<std::mutex> lk(mu_);
       if (stopping_) return;
+      if (reopens != seen_reopens_) {
+        // The bus came back (reopened here or by the receive thread): the modules may have
+        // missed frames, so the current shape goes out again from its first frame.
+        seen_reopens_ = reopens;
+        if (!plan_.frames.empty()) {
+          plan_pos_ = 0;
+          ++counters_.restarts;
+          streaming = false;
+        }
+      }
       if (commands_.empty() && plan_pos_ >= plan_.frames.size()) {
         streaming = false;
         // Idle: wake on new work, or after 100 ms so the watchdog sees the loop alive.

@@ -102,6 +102,7 @@ class Scheduler {
   std::deque<pa_frame> commands_;
   Plan plan_;
   size_t plan_pos_ = 0;
+  int64_t seen_reopens_ = 0;
   bool running_ = false;
   bool stopping_ = false;
   std::atomic<uint64_t> progress_{0};

@@ -237,6 +237,8 @@ bool SocketCanBus::receive(RxFrame* out, int timeout_ms) {
 }
 
 bool SocketCanBus::reopen() {
+  // Already reopened by the other thread (sender or receiver) since the interface went down.
+  if (state() != BusState::Down) return true;
   if (!interface_up()) {
     state_ = static_cast<int>(BusState::Down);
     return false;

@@ -61,3 +61,16 @@ if(SYSTEMD_ANALYZE)
                    ${CMAKE_CURRENT_BINARY_DIR}/unit-verify/pinarrayd.service)
   set_tests_properties(daemon.systemd_unit_security PROPERTIES DEPENDS daemon.systemd_unit_verify)
 endif()
+
+# AF_CAN tests on vcan0 (skip here: no AF_CAN; run in the qemu VM by tests/vcan/run.sh, and
+# natively where vcan0 exists). One at a time: they all share vcan0.
+foreach(t vcan_codec vcan_timing vcan_delay vcan_faults)
+  add_executable(${t} ${t}.cpp)
+  target_link_libraries(${t} PRIVATE pinarray::core pinarray_lcmtypes GTest::gtest_main Threads::Threads)
+  target_compile_options(${t} PRIVATE ${PINARRAY_WARNINGS})
+  target_compile_definitions(${t} PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pinarrayd>")
+  add_dependencies(${t} pinarrayd)
+  gtest_discover_tests(${t} TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30
+                       PROPERTIES RESOURCE_LOCK vcan LABELS vcan)
+  pinarray_vcan_test(${t})
+endforeach()
