@@ -4,3 +4,14 @@ add_executable(test_sim_motor test_motor.cpp)
 target_link_libraries(test_sim_motor PRIVATE pinarray_sim GTest::gtest_main)
 target_compile_options(test_sim_motor PRIVATE ${PINARRAY_WARNINGS})
 gtest_discover_tests(test_sim_motor)
+
+add_executable(test_sim_delay test_delay.cpp)
+target_link_libraries(test_sim_delay PRIVATE pinarray_experiments GTest::gtest_main)
+target_compile_options(test_sim_delay PRIVATE ${PINARRAY_WARNINGS})
+gtest_discover_tests(test_sim_delay PROPERTIES LABELS sim)
+
+# About 10-20 s on one core (4,096 modules, 38 buses, 21 s simulated).
+add_executable(test_sim_scale test_scale.cpp)
+target_link_libraries(test_sim_scale PRIVATE pinarray_experiments GTest::gtest_main)
+target_compile_options(test_sim_scale PRIVATE ${PINARRAY_WARNINGS})
+gtest_discover_tests(test_sim_scale PROPERTIES LABELS "sim;long" TIMEOUT 300)
