@@ -1,0 +1,292 @@
+// Planner tests: the paper's Fig. 5 counts, exact frames, bit-exact prediction through the module
+// core, atom models against pa_eval, codes, the wave stream, bad input and the LCM service.
+#include <gtest/gtest.h>  // TEST, EXPECT_*
+
+#include <cmath>    // std::abs
+#include <cstdio>   // std::fopen
+#include <random>   // std::mt19937
+#include <string>   // std::string
+#include <thread>   // std::thread
+
+#include "pinarray/module_core.h"          // pa_core, pa_core_handle
+#include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, ...
+#include "pinarray/planners/plan_io.hpp"   // PlanService, to_lcm
+#include "pinarray/planners/planner.hpp"   // plan, messages_to
+#include "pinarray/planners/predict.hpp"   // Predictor
+#include "pinarray/planners/quantize.hpp"  // codes, check_frame
+
+namespace pp = pinarray::planners;
+
+static pp::Shape shape(const std::string& name, int r, int c,
+                       pp::Normalization n = pp::Normalization::Paper) {
+  return pp::normalize(pp::named_heights(name, r, c, 7), r, c, n, name);
+}
+
+static const std::vector<std::string> kShapes = {"identity", "plane", "parabola", "checkers", "peak", "random"};
+
+// --- The paper's Fig. 5(d) and the peak -----------------------------------------------------
+
+TEST(Fig5, ParabolaSequentialElevenMessagesTo20Percent) {
+  const auto p = pp::plan(shape("parabola", 4, 4), pp::Method::Sequential);
+  EXPECT_EQ(pp::messages_to(p.errors, 0.2), 11);
+  EXPECT_EQ(pp::messages_to(p.errors_quantized, 0.2), 11);
+}
+
+TEST(Fig5, ParabolaDct1dSevenMessagesTo20Percent) {
+  const auto p = pp::plan(shape("parabola", 4, 4), pp::Method::Dct1d);
+  EXPECT_EQ(pp::messages_to(p.errors, 0.2), 7);
+  EXPECT_EQ(pp::messages_to(p.errors_quantized, 0.2), 7);
+}
+
+TEST(Fig5, ParabolaMpAtMostSixQuantizedMessagesTo20Percent) {
+  const auto p = pp::plan(shape("parabola", 4, 4), pp::Method::Mp);
+  const int k = pp::messages_to(p.errors_quantized, 0.2);
+  EXPECT_GE(k, 1);
+  EXPECT_LE(k, 6);
+}
+
+TEST(Fig5, PeakSequentialAndMpExactAfterOneMessage) {
+  const auto s = shape("peak", 4, 4, pp::Normalization::Above);
+  const auto seq = pp::plan(s, pp::Method::Sequential);
+  ASSERT_EQ(seq.items.size(), 1u);
+  EXPECT_EQ(seq.errors[1], 0.0);
+  EXPECT_EQ(seq.errors_quantized[1], 0.0);  // a SETPOINT is exact to the hu
+  const auto mp = pp::plan(s, pp::Method::Mp);
+  EXPECT_LT(mp.errors[1], 1e-5);  // the envelope's tail at the neighbours, exp(-4 pi)-ish
+  // Displayed: the fixed-point product of the peak is 1 hu off 32768 hu (2^-15 relative).
+  EXPECT_LE(mp.errors_quantized[1], 2.0 / 32768);
+}
+
+TEST(Fig5, PaperNormalizationSpansTheStrokeAroundTheLevel) {
+  const auto s = shape("parabola", 4, 4);
+  EXPECT_DOUBLE_EQ(s.f.minCoeff(), -0.5);
+  EXPECT_DOUBLE_EQ(s.f.maxCoeff(), 0.5);
+  const auto a = shape("parabola", 4, 4, pp::Normalization::Above);
+  EXPECT_DOUBLE_EQ(a.f.minCoeff(), 0.0);
+  EXPECT_DOUBLE_EQ(a.f.maxCoeff(), 0.5);
+}
+
+// --- Every frame exact, every prediction bit for bit what module cores show ------------------
+
+class AllMethods : public ::testing::TestWithParam<std::tuple<std::string, pp::Method>> {};
+
+TEST_P(AllMethods, FramesExactAndModuleCoresShowThePrediction) {
+  const auto [name, method] = GetParam();
+  for (auto sz : {std::pair<int, int>{4, 4}, {5, 7}}) {
+    const auto s = shape(name, sz.first, sz.second);
+    pp::Options o;
+    o.max_terms = method == pp::Method::Wave ? 40 : 0;
+    const auto p = pp::plan(s, method, o);
+    ASSERT_EQ(p.errors.size(), p.items.size() + 1);
+    ASSERT_EQ(p.errors_quantized.size(), p.items.size() + 1);
+    EXPECT_EQ(p.errors_quantized[0], 1.0);
+    // One pa_core per module, configured like the daemon's embedded bus, fed the encoded frames.
+    const int N = s.size();
+    std::vector<pa_core> cores(static_cast<size_t>(N));
+    for (int n = 0; n < N; ++n) {
+      pa_core_init(&cores[static_cast<size_t>(n)], 1000u + n, static_cast<uint8_t>(n + 1));
+      ASSERT_EQ(pa_core_set_geometry(&cores[static_cast<size_t>(n)], static_cast<uint8_t>(n % s.cols),
+                                     static_cast<uint8_t>(n / s.cols), static_cast<uint16_t>(s.cols),
+                                     static_cast<uint16_t>(s.rows)),
+                0);
+    }
+    pp::Predictor pred(s.rows, s.cols);
+    for (size_t k = 0; k < p.items.size(); ++k) {
+      const pa_msg& m = p.items[k];
+      EXPECT_NO_THROW(pp::check_frame(m)) << pa_kind_name(m.kind);
+      pa_frame fr;
+      uint8_t clamped = 0;
+      ASSERT_EQ(pa_encode(&m, &fr, &clamped), PA_OK);
+      for (auto& c : cores) pa_core_handle(&c, &fr);
+      pred.apply(m);
+      const Eigen::VectorXd& target = method == pp::Method::Wave ? p.frame_targets[k] : s.f;
+      EXPECT_NEAR(pred.rel_error(target), p.errors_quantized[k + 1], 1e-9) << "after message " << k + 1;
+    }
+    for (int n = 0; n < N; ++n) {
+      EXPECT_EQ(cores[static_cast<size_t>(n)].acc, p.displayed_hu[static_cast<size_t>(n)]) << "module " << n;
+      EXPECT_EQ(pred.acc()[static_cast<size_t>(n)], p.displayed_hu[static_cast<size_t>(n)]);
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Planners, AllMethods,
+    ::testing::Combine(::testing::ValuesIn(kShapes),
+                       ::testing::Values(pp::Method::Sequential, pp::Method::Dct1d, pp::Method::Dct2d,
+                                         pp::Method::Mp, pp::Method::Mp2d, pp::Method::Omp,
+                                         pp::Method::Rbf, pp::Method::Wave)),
+    [](const ::testing::TestParamInfo<AllMethods::ParamType>& pi) {
+      return std::get<0>(pi.param) + "_" + pp::method_name(std::get<1>(pi.param));
+    });
+
+// Full plans converge: later terms correct earlier rounding, down to the fixed-point floor.
+TEST(Quantized, FullPlansReachTheFixedPointFloor) {
+  for (const auto& name : kShapes) {
+    for (auto m : {pp::Method::Dct1d, pp::Method::Dct2d, pp::Method::Mp, pp::Method::Mp2d}) {
+      pp::Options o;
+      o.max_terms = 48;
+      const auto p = pp::plan(shape(name, 4, 4), m, o);
+      // 2e-3 of a +-0.5 stroke shape is ~ 4 hu rms per module: the evaluation's own rounding.
+      EXPECT_LT(p.errors_quantized.back(), 2e-3) << name << " " << pp::method_name(m);
+    }
+  }
+}
+
+// --- Float models of the atoms against the modules' evaluation -------------------------------
+
+TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
+  std::mt19937 g(3);
+  for (auto sz : {std::pair<int, int>{4, 4}, {16, 16}, {7, 3}}) {
+    pp::Predictor pr(sz.first, sz.second);
+    const int N = sz.first * sz.second;
+    const pp::Rect all{0, 0, sz.second, sz.first};
+    double w1 = 0, w2 = 0, w3 = 0;
+    std::vector<double> f;
+    std::vector<int32_t> c;
+    for (int it = 0; it < 3000; ++it) {
+      pa_msg a = pp::make_msg(PA_K_T_GABOR1D);
+      a.f[0] = static_cast<int32_t>(g() % 20000) - 10000;
+      a.f[1] = static_cast<int32_t>(g() % 65536);
+      a.f[2] = static_cast<int32_t>(g() % 4096);
+      a.f[3] = static_cast<int32_t>(g() % 4096);
+      a.f[4] = static_cast<int32_t>(g() % 256);
+      pp::gabor1d_eval(pp::gabor1d_decoded(a, N), N, {0, N}, f);
+      pr.eval_range(a, 0, N, c);
+      for (int n = 0; n < N; ++n) w1 = std::max(w1, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
+      pa_msg b = pp::make_msg(PA_K_T_GABOR2D);
+      b.f[0] = static_cast<int32_t>(g() % 20000) - 10000;
+      b.f[1] = static_cast<int32_t>(g() % 256);
+      b.f[2] = static_cast<int32_t>(g() % 256) - 128;
+      b.f[3] = static_cast<int32_t>(g() % static_cast<unsigned>(2 * sz.second));
+      b.f[4] = static_cast<int32_t>(g() % static_cast<unsigned>(2 * sz.first));
+      b.f[5] = static_cast<int32_t>(g() % 128);
+      b.f[6] = static_cast<int32_t>(g() % 128);
+      pp::gabor2d_eval(pp::gabor2d_decoded(b), all, f);
+      pr.eval_rect(b, 0, 0, sz.second, sz.first, c);
+      for (int n = 0; n < N; ++n) w2 = std::max(w2, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
+      pa_msg r = pp::make_msg(PA_K_T_RBF);
+      r.f[0] = static_cast<int32_t>(g() % 20000) - 10000;
+      r.f[1] = static_cast<int32_t>(g() % 65536);
+      r.f[2] = static_cast<int32_t>(g() % 1200) - 100;
+      r.f[3] = static_cast<int32_t>(g() % 1200) - 100;
+      pp::rbf_eval(pp::rbf_decoded(r), all, f);
+      pr.eval_rect(r, 0, 0, sz.second, sz.first, c);
+      for (int n = 0; n < N; ++n) w3 = std::max(w3, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
+    }
+    EXPECT_LT(w1, 8.0);
+    EXPECT_LT(w2, 8.0);
+    EXPECT_LT(w3, 8.0);
+  }
+}
+
+TEST(Codes, EnvelopeAndWidthCodesRoundTrip) {
+  for (int32_t w = 1; w < 4096; ++w) EXPECT_EQ(pp::gabor1d_w(pp::gabor1d_scale(w, 16), 16), w);
+  for (int32_t w = 1; w < 256; ++w) EXPECT_EQ(pp::gabor2d_w(pp::gabor2d_scale(w)), w);
+  for (int32_t w : {1, 2, 100, 16384, 65535}) EXPECT_EQ(pp::rbf_w(pp::rbf_sigma(w)), w);
+  EXPECT_EQ(pp::gabor1d_w(pp::kInf, 16), 0);
+  EXPECT_EQ(pp::amp_raw(0.5), 8192);
+  EXPECT_EQ(pp::amp_raw(5.0), 32767);
+}
+
+// --- The traveling wave ----------------------------------------------------------------------
+
+TEST(Wave, FramesAreThePapersKAandB) {
+  pp::Options o;
+  o.max_terms = 600;
+  const auto s = shape("plane", 1, 16);
+  const auto p = pp::plan(s, pp::Method::Wave, o);
+  ASSERT_EQ(p.items.size(), 600u);
+  const double v = 2 * pp::kPi / 3.0;
+  for (size_t i = 0; i < p.items.size(); i += 37) {
+    const pa_msg& m = p.items[i];
+    EXPECT_EQ(m.kind, PA_K_T_WAVE);
+    EXPECT_EQ(m.replace, 1);
+    EXPECT_EQ(static_cast<uint32_t>(m.f[PA_T_WAVE_K]), 71582788u);  // 2^32 / (4 * 15), rounded
+    const double t = static_cast<double>(i) * 0.005;
+    EXPECT_EQ(m.f[PA_T_WAVE_A], pp::amp_raw(0.5 * std::cos(v * t)));
+    EXPECT_EQ(m.f[PA_T_WAVE_B], pp::amp_raw(-0.5 * std::sin(v * t)));
+    EXPECT_LT(p.errors[i + 1], 1e-12);
+    EXPECT_LT(p.errors_quantized[i + 1], 1e-3);
+  }
+}
+
+// --- Bad input -------------------------------------------------------------------------------
+
+TEST(BadInput, ClearErrors) {
+  Eigen::VectorXd z = Eigen::VectorXd::Ones(16);
+  z(3) = std::nan("");
+  EXPECT_THROW(pp::normalize(z, 4, 4, pp::Normalization::Paper), std::invalid_argument);
+  EXPECT_THROW(pp::normalize(Eigen::VectorXd::Ones(15), 4, 4, pp::Normalization::Paper),
+               std::invalid_argument);
+  EXPECT_THROW(pp::normalize(Eigen::VectorXd(), 0, 0, pp::Normalization::Paper), std::invalid_argument);
+  EXPECT_THROW(pp::named_heights("donut", 4, 4), std::invalid_argument);
+  EXPECT_THROW(pp::parse_method("fft"), std::invalid_argument);
+  EXPECT_THROW(pp::load_image("/nonexistent.png", 4, 4), std::invalid_argument);
+  int r, c;
+  EXPECT_THROW(pp::load_csv("/nonexistent.csv", r, c), std::invalid_argument);
+  pp::Shape bad;
+  bad.rows = 4;
+  bad.cols = 4;
+  bad.f = Eigen::VectorXd::Zero(3);
+  EXPECT_THROW(pp::plan(bad, pp::Method::Mp), std::invalid_argument);
+  // A flat shape is nothing to display: no frames, error 0.
+  const auto p = pp::plan(pp::normalize(Eigen::VectorXd::Ones(16), 4, 4, pp::Normalization::Paper),
+                          pp::Method::Mp);
+  EXPECT_TRUE(p.items.empty());
+}
+
+TEST(BadInput, SequentialBeyondOneBusIsNotSendable) {
+  const auto p = pp::plan(shape("random", 16, 16), pp::Method::Sequential);
+  EXPECT_FALSE(p.unsendable.empty());
+  EXPECT_THROW(pp::to_lcm(p, 1, 0, "test"), std::invalid_argument);
+}
+
+// --- The LCM service (LCM's in-process provider: the real library, no network) ---------------
+
+TEST(Service, PlansGoodRequestsAndPublishesNothingForBadOnes) {
+  lcm::LCM lcm("memq://");
+  ASSERT_TRUE(lcm.good());
+  pp::PlanService svc(lcm);
+  struct Sink {
+    std::vector<pinarray::plan_t> got;
+    void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::plan_t* m) { got.push_back(*m); }
+  } sink;
+  lcm.subscribe(pp::kPlanChannel, &Sink::on, &sink);
+  pinarray::shape_request_t r;
+  r.utime = 0;
+  r.version = pinarray::shape_request_t::VERSION;
+  r.request_id = 42;
+  r.rows = 4;
+  r.cols = 4;
+  r.num_heights = 16;
+  const Eigen::VectorXd z = pp::named_heights("parabola", 4, 4);
+  r.heights.assign(z.data(), z.data() + 16);
+  r.normalization = pinarray::shape_request_t::NORM_PAPER;
+  r.method = "dct1d";
+  r.max_terms = 7;
+  r.target_error = 0;
+  r.display = pinarray::plan_t::DISPLAY_PROGRESSIVE;
+  auto send = [&](const pinarray::shape_request_t& m) {
+    lcm.publish(pp::kShapeChannel, &m);
+    while (lcm.handleTimeout(50) > 0) {
+    }
+  };
+  send(r);
+  ASSERT_EQ(sink.got.size(), 1u);
+  EXPECT_EQ(sink.got[0].plan_id, 42);
+  EXPECT_EQ(sink.got[0].num_items, 7);
+  EXPECT_EQ(sink.got[0].items[0].kind, PA_K_T_DCT1D);
+  auto bad = r;
+  bad.heights[5] = std::nan("");
+  send(bad);
+  bad = r;
+  bad.num_heights = 15;
+  bad.heights.resize(15);
+  send(bad);
+  bad = r;
+  bad.method = "magic";
+  send(bad);
+  EXPECT_EQ(sink.got.size(), 1u);
+  EXPECT_EQ(svc.rejected(), 3);
+  EXPECT_EQ(svc.handled(), 1);
+}
