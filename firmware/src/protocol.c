@@ -91,8 +91,12 @@ static inline int32_t pa_field_value(uint32_t bits, uint8_t width, uint8_t sgn) 
 
 /* Unsigned fields 32 bits wide are bit patterns: full range, never clamped or rejected. */
 #define PA_FULL32(w, g) ((w) >= 32 && !(g))
+/* A field whose range is everything its bits can hold needs no check (folds to 1). */
+#define PA_NATURAL(w, g, lo, hi)                                                   \
+  ((g) ? ((long long)(lo) == -(1ll << ((w)-1)) && (long long)(hi) == (1ll << ((w)-1)) - 1) \
+       : ((long long)(lo) == 0 && (long long)(hi) == (1ll << (w)) - 1))
 #define PA_IN_RANGE(v, w, g, lo, hi) \
-  (PA_FULL32(w, g) || ((v) >= (int32_t)(lo) && (v) <= (int32_t)(hi)))
+  (PA_FULL32(w, g) || PA_NATURAL(w, g, lo, hi) || ((v) >= (int32_t)(lo) && (v) <= (int32_t)(hi)))
 
 #define PA_X_GET(k, name, s, w, g, lo, hi, sc, u, doc)                        \
   m->f[PA_##k##_##name] = pa_field_value(pa_get_bits(fr->data, s, w), w, g); \
@@ -106,9 +110,10 @@ static inline int32_t pa_field_value(uint32_t bits, uint8_t width, uint8_t sgn) 
         PA_RSV(fr->data, k, fc, PA_NOOP, 2) | PA_RSV(fr->data, k, fc, PA_NOOP, 3) |             \
         PA_RSV(fr->data, k, fc, PA_NOOP, 4) | PA_RSV(fr->data, k, fc, PA_NOOP, 5) |             \
         PA_RSV(fr->data, k, fc, PA_NOOP, 6) | PA_RSV(fr->data, k, fc, PA_NOOP, 7)) {            \
-      return PA_ERR_RESERVED;                                                                  \
+      return pa_reject(m, PA_ERR_RESERVED);                                                    \
     }                                                                                          \
-    PA_FIELDS_##k(PA_X_GET) break;
+    PA_FIELDS_##k(PA_X_GET) for (i = PA_##k##_NFIELDS; i < PA_MAX_FIELDS; ++i) m->f[i] = 0;    \
+    break;
 
 /* (function code, opcode/form) -> kind: a switch the compiler turns into a jump table or a
  * binary search, so the AVR RX path does not scan the kind table. */
@@ -124,33 +129,46 @@ static uint8_t pa_find_kind(uint8_t fc, uint8_t op) {
 }
 #undef PA_X_CASE
 
+/* A rejection: no kind, all fields zero. */
+static int pa_reject(pa_msg* m, int status) {
+  uint8_t i;
+  m->kind = PA_K_NONE;
+  for (i = 0; i < PA_MAX_FIELDS; ++i) m->f[i] = 0;
+  return status;
+}
+
+/* The term forms 1..6 are the consecutive kinds T_DCT1D..T_WAVE: the RX fast path indexes them. */
+typedef char pa_assert_term_order[(PA_K_T_WAVE - PA_K_T_DCT1D == 5) ? 1 : -1];
+
 int pa_decode(const pa_frame* fr, pa_msg* m) {
   uint8_t i, fc, low, kind, dlc, bad = 0;
   m->kind = PA_K_NONE;
   m->node = 0;
   m->replace = 0;
-  for (i = 0; i < PA_MAX_FIELDS; ++i) m->f[i] = 0;
-  if (fr->id > 0x7FFu) return PA_ERR_ID;
-  if (fr->dlc > 8u) return PA_ERR_DLC;
+  if (fr->id > 0x7FFu) return pa_reject(m, PA_ERR_ID);
+  if (fr->dlc > 8u) return pa_reject(m, PA_ERR_DLC);
   fc = PA_ID_FC(fr->id);
   low = PA_ID_LOW(fr->id);
   switch (fc) {
     case PA_FC_ESTOP: /* never rejected: any length, any data stops the motor */
+      (void)pa_reject(m, PA_OK);
       m->kind = PA_K_ESTOP;
       m->node = low;
       return PA_OK;
     case PA_FC_CONTROL:
     case PA_FC_CONFIG:
-      if (fr->dlc != 8u) return PA_ERR_DLC;
+      if (fr->dlc != 8u) return pa_reject(m, PA_ERR_DLC);
       kind = pa_find_kind(fc, fr->data[0]);
-      if (kind == PA_K_NONE) return PA_ERR_OPCODE;
+      if (kind == PA_K_NONE) return pa_reject(m, PA_ERR_OPCODE);
       m->node = low;
       break;
-    case PA_FC_TERM:
-      kind = pa_find_kind(fc, (uint8_t)(low & ~PA_TERM_REPLACE));
-      if (kind == PA_K_NONE) return PA_ERR_ID;
+    case PA_FC_TERM: {
+      uint8_t form = (uint8_t)(low & ~PA_TERM_REPLACE);
+      if (form < 1u || form > 6u) return pa_reject(m, PA_ERR_ID);
+      kind = (uint8_t)(PA_K_T_DCT1D - 1u + form);
       m->replace = (uint8_t)((low & PA_TERM_REPLACE) ? 1u : 0u);
       break;
+    }
     case PA_FC_SETPOINT:
     case PA_FC_FEEDBACK:
     case PA_FC_IDENT:
@@ -159,15 +177,12 @@ int pa_decode(const pa_frame* fr, pa_msg* m) {
       m->node = low;
       break;
     default:
-      return PA_ERR_ID;
+      return pa_reject(m, PA_ERR_ID);
   }
   dlc = PA_ROM_BYTE(&pa_kinds[kind].dlc);
-  if (dlc != 0xFFu && fr->dlc != dlc) return PA_ERR_DLC;
+  if (dlc != 0xFFu && fr->dlc != dlc) return pa_reject(m, PA_ERR_DLC);
   switch (kind) { PA_KINDS(PA_X_DECODE_CASE) default: break; }
-  if (bad) {
-    for (i = 0; i < PA_MAX_FIELDS; ++i) m->f[i] = 0;
-    return PA_ERR_RANGE;
-  }
+  if (bad) return pa_reject(m, PA_ERR_RANGE);
   m->kind = kind;
   return PA_OK;
 }

@@ -58,9 +58,15 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
  * cost as much as the arithmetic. */
 #if defined(__GNUC__)
 #define PA_INLINE static inline __attribute__((always_inline))
+#define PA_NOINLINE static __attribute__((noinline))
 #else
 #define PA_INLINE static inline
+#define PA_NOINLINE static
 #endif
+
+/* Widening 16x16 products: written so avr-gcc picks its 16x16->32 helpers, not __mulsi3. */
+PA_INLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) { return (uint32_t)a * (uint32_t)b; }
+PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) { return (int32_t)a * (int32_t)b; }
 
 /* floor(p / 2^k) for constant 8 < k < 16, from the 16-bit halves of p. */
 #define PA_ASR(p, k)                                                          \
@@ -112,7 +118,7 @@ int16_t pa_gauss_q15(uint32_t x) { return pa_gauss_inl(x); }
 
 /* Q15 product, rounded. */
 PA_INLINE int16_t pa_mul_q15(int16_t a, int16_t b) {
-  int32_t p = (int32_t)a * b + (int32_t)0x4000;
+  int32_t p = pa_muls16(a, b) + (int32_t)0x4000;
   return (int16_t)((uint16_t)((uint16_t)(p >> 16) << 1) | (uint16_t)((uint16_t)p >> 15));
 }
 
@@ -132,10 +138,11 @@ static const uint32_t pa_period_limit[16] PA_ROM = {
  * envelope M = mant * 2^(e - 6), 256 <= mant < 512, 0 <= e <= 15. A first test on the top half
  * of ad drops far modules; the rest have ad < 2^(32-e), so ad' = ad * 2^(e-13) < 2^19 keeps
  * x to 2^-16 and ad' * mant fits 32 bits, with x_Q16 = ad' * mant / 2^9. */
+
 PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint16_t mant, uint8_t e) {
   uint32_t p;
   uint16_t idx;
-  if ((uint32_t)(uint16_t)(ad >> 16) * mant >= PA_ROM_U32(&pa_period_limit[e])) return 0;
+  if (pa_mulu16((uint16_t)(ad >> 16), mant) >= PA_ROM_U32(&pa_period_limit[e])) return 0;
   if (e <= 13u) {
     uint8_t r = (uint8_t)(13u - e);
     if (r >= 8u) {
@@ -146,7 +153,8 @@ PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint16_t mant, uint8_t e) {
   } else {
     ad <<= (uint8_t)(e - 13u);
   }
-  p = ((uint32_t)((uint16_t)(ad >> 16) * mant) << 16) + (uint32_t)(uint16_t)ad * mant;
+  /* the top half of ad' is below 8: that product fits 16 bits */
+  p = ((uint32_t)(uint16_t)((uint16_t)(ad >> 16) * mant) << 16) + pa_mulu16((uint16_t)ad, mant);
   idx = (uint16_t)((uint16_t)(p >> 16) >> 2);
   if (idx >= 512u) return 0;
   return pa_gauss_at(idx, (uint8_t)((uint16_t)(p >> 8) >> 2));
@@ -161,7 +169,7 @@ PA_INLINE int16_t pa_gauss_q20(uint32_t x) {
 
 /* a (units of 4 hu) * c (Q15) * w, w = 2^log2w in 1..4: result in hu, rounded. */
 PA_INLINE int32_t pa_amp_cos(int16_t a, int16_t c, uint8_t log2w) {
-  int32_t p = (int32_t)a * c;
+  int32_t p = pa_muls16(a, c);
   switch (log2w) {
     case 0: return PA_ASR(p + (int32_t)0x1000, 13);
     case 1: return PA_ASR(p + (int32_t)0x0800, 12);
@@ -179,11 +187,6 @@ PA_INLINE uint16_t pa_absu16(int32_t v) { return (uint16_t)(v < 0 ? -v : v); }
 
 /* One function per form, so each saves only the registers it uses; fields are narrowed to
  * their real width before any multiply (an int32 x int32 product is a library call). */
-#if defined(__GNUC__)
-#define PA_NOINLINE static __attribute__((noinline))
-#else
-#define PA_NOINLINE static
-#endif
 
 PA_NOINLINE int32_t pa_eval_dct1d(const pa_geom* g, int16_t a, uint16_t k) {
   return pa_amp_cos(a, pa_cos_inl((uint32_t)k * g->k_dct1d), k ? 1u : 0u);
@@ -207,12 +210,13 @@ PA_NOINLINE int32_t pa_eval_gabor1d(const pa_geom* g, const pa_msg* t) {
     uint16_t mant = (uint16_t)(256u + (w & 0xFFu));
     uint8_t ex = (uint8_t)(w >> 8);
     int16_t e1 = pa_gauss_period(ad, mant, ex);
-    int16_t e2 = ad ? pa_gauss_period((uint32_t)0u - ad, mant, ex) : 0; /* other image */
+    /* The other image is at least half a period away: x >= M / 2 >= 4 unless ex == 0. */
+    int16_t e2 = (ad && ex == 0u) ? pa_gauss_period((uint32_t)0u - ad, mant, 0) : 0;
     int32_t e = (int32_t)e1 + e2;
     if (e == 0) return 0;
     env = (int16_t)(e > 32767 ? 32767 : e);
   }
-  phase = ((uint32_t)g->n * (uint16_t)t->f[PA_T_GABOR1D_K] << 19) +
+  phase = (pa_mulu16(g->n, (uint16_t)t->f[PA_T_GABOR1D_K]) << 19) +
           ((uint32_t)(uint8_t)t->f[PA_T_GABOR1D_PHI] << 24);
   return pa_amp_cos_env((int16_t)t->f[PA_T_GABOR1D_A], pa_cos_inl(phase), env, 0);
 }
@@ -248,8 +252,8 @@ PA_NOINLINE int32_t pa_eval_rbf(const pa_geom* g, const pa_msg* t) {
   int16_t env = 32767;
   if (w != 0u) {
     /* Distances in 1/64 module times W: x in Q20 (sigma = 16384 / W modules). */
-    uint32_t dx = (uint32_t)pa_absu16(64 * (int32_t)g->x - t->f[PA_T_RBF_DX]) * w;
-    uint32_t dy = (uint32_t)pa_absu16(64 * (int32_t)g->y - t->f[PA_T_RBF_DY]) * w;
+    uint32_t dx = pa_mulu16(pa_absu16(64 * (int32_t)g->x - t->f[PA_T_RBF_DX]), w);
+    uint32_t dy = pa_mulu16(pa_absu16(64 * (int32_t)g->y - t->f[PA_T_RBF_DY]), w);
     int16_t gx = pa_gauss_q20(dx);
     int16_t gy;
     if (gx == 0) return 0;
@@ -265,7 +269,7 @@ PA_NOINLINE int32_t pa_eval_wave(const pa_geom* g, const pa_msg* t) {
   int16_t s = pa_cos_inl(phase - 0x40000000u); /* sin = cos shifted by a quarter turn */
   int16_t c = pa_cos_inl(phase);
   /* |a s + b c| <= 2^31 - 2^16: one sum, one rounding, one shift. */
-  int32_t p = (int32_t)(int16_t)t->f[PA_T_WAVE_A] * s + (int32_t)(int16_t)t->f[PA_T_WAVE_B] * c;
+  int32_t p = pa_muls16((int16_t)t->f[PA_T_WAVE_A], s) + pa_muls16((int16_t)t->f[PA_T_WAVE_B], c);
   return PA_ASR(p + (int32_t)0x1000, 13);
 }
 
