@@ -23,7 +23,8 @@ set(PINARRAY_INSTALL_EXPECT include/pinarray/protocol.h include/pinarray/term_ev
     include/pinarray/plan_t.hpp lib/libpinarray_core.a bin/pinarray-demo
     share/pinarray/lcmtypes/pinarray_plan_t.lcm)
 if(TARGET pinarrayd)
-  list(APPEND PINARRAY_INSTALL_EXPECT bin/pinarrayd)
+  list(APPEND PINARRAY_INSTALL_EXPECT sbin/pinarrayd lib/systemd/system/pinarrayd.service
+       etc/pinarray/pinarrayd.toml)
 endif()
 add_test(NAME install_tree
          COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/install-test
