@@ -6,7 +6,7 @@ pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 
 set(experiments_src src/ncc.cpp src/delay.cpp)
 if(TARGET pinarray_planners)
-  list(APPEND experiments_src src/shapes.cpp)
+  list(APPEND experiments_src src/shape_char.cpp)
 endif()
 add_library(pinarray_experiments STATIC ${experiments_src})
 target_include_directories(pinarray_experiments PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
