@@ -4,7 +4,7 @@ if(NOT TARGET pinarray_tracker)
   add_subdirectory(${PROJECT_SOURCE_DIR}/tracker ${CMAKE_BINARY_DIR}/tracker)
 endif()
 
-add_executable(test_tracker test_detector.cpp test_closed_loop.cpp)
+add_executable(test_tracker test_detector.cpp test_components.cpp test_closed_loop.cpp)
 target_link_libraries(test_tracker PRIVATE pinarray_tracker GTest::gtest_main)
 target_compile_options(test_tracker PRIVATE ${PINARRAY_WARNINGS})
 target_compile_definitions(test_tracker PRIVATE

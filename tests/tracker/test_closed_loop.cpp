@@ -33,9 +33,9 @@ TEST(TrackerLoop, RectangleClosedLoopVersusOpenLoop) {
                          {&closed, &open}, {"closed loop", "open loop"},
                          "16x16 array, rect 8x6 modules at 10 cm/s"));
   EXPECT_FALSE(closed.fell_off);
-  EXPECT_GE(closed.loops_done, 0.97);         // went all the way round
-  EXPECT_LT(closed.rms_error, 0.35);          // modules (7.4 mm) behind/beside the reference
-  EXPECT_LT(closed.max_path_dist, 0.8);       // never strays far from the rectangle
+  EXPECT_GE(closed.loops_done, 0.97);           // went all the way round
+  EXPECT_LT(closed.rms_error, 0.35);            // modules (7.4 mm) behind/beside the reference
+  EXPECT_LT(closed.max_path_dist, 0.8);         // never strays far from the rectangle
   EXPECT_EQ(closed.detections, closed.frames);  // seen in every frame
   EXPECT_LT(closed.rms_error, open.rms_error);  // closing the loop is better than the paper's
 }

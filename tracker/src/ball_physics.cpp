@@ -30,7 +30,7 @@ void BallSim::step(double dt, const std::vector<double>& h) {
     // Slope in m/m (heights in strokes, distances in modules).
     cv::Point2d slope = s.grad * (g_.stroke_m / p);
     cv::Point2d a = -slope * (g / (1 + k) / (1 + slope.dot(slope)));  // m/s^2
-    cv::Point2d v = vel_ * p;                                        // m/s
+    cv::Point2d v = vel_ * p;                                         // m/s
     double speed = cv::norm(v);
     double fr = b_.rolling_mu * g / (1 + k);  // rolling resistance deceleration
     if (speed > 1e-4) {
@@ -46,7 +46,8 @@ void BallSim::step(double dt, const std::vector<double>& h) {
     pos_ += vel_ * h_dt;
   }
   // Past half a pitch beyond the outer modules there is nothing under the ball's centre.
-  if (pos_.x < -0.5 || pos_.y < -0.5 || pos_.x > g_.cols - 0.5 || pos_.y > g_.rows - 0.5) off_ = true;
+  if (pos_.x < -0.5 || pos_.y < -0.5 || pos_.x > g_.cols - 0.5 || pos_.y > g_.rows - 0.5)
+    off_ = true;
 }
 
 }  // namespace pinarray::tracker

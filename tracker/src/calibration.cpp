@@ -17,8 +17,12 @@ double cross(cv::Point2d a, cv::Point2d b, cv::Point2d c) {
 }
 }  // namespace
 
-cv::Point2d Calibration::to_array(const cv::Point2d& px) const { return apply(H, px); }
-cv::Point2d Calibration::to_image(const cv::Point2d& a) const { return apply(H.inv(), a); }
+cv::Point2d Calibration::to_array(const cv::Point2d& px) const {
+  return apply(H, px);
+}
+cv::Point2d Calibration::to_image(const cv::Point2d& a) const {
+  return apply(H.inv(), a);
+}
 
 double Calibration::px_per_module(const cv::Point2d& a) const {
   cv::Point2d p0 = to_image(a), px = to_image(a + cv::Point2d(1, 0)),
@@ -118,7 +122,8 @@ std::optional<Calibration> Calibration::load(const std::string& path, std::strin
       *err = path + ": " + *err;
       return std::nullopt;
     }
-    c->ball_radius_px = fs["ball_radius_px"].empty() ? 0.0 : static_cast<double>(fs["ball_radius_px"]);
+    c->ball_radius_px =
+        fs["ball_radius_px"].empty() ? 0.0 : static_cast<double>(fs["ball_radius_px"]);
     // The stored matrix must agree with the points it says it came from.
     cv::Mat Hs;
     fs["H"] >> Hs;

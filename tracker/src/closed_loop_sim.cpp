@@ -18,8 +18,9 @@ std::optional<Calibration> calibrate_with_ball(const Renderer& ren, std::string*
   s.heights.assign(static_cast<size_t>(g.rows * g.cols), g.level);
   cv::RNG rng(7);
   const double m = 2.0;  // two modules in from the edges: the ball stays on the array
-  for (cv::Point2d a : {cv::Point2d(m, m), cv::Point2d(g.cols - 1 - m, m),
-                        cv::Point2d(g.cols - 1 - m, g.rows - 1 - m), cv::Point2d(m, g.rows - 1 - m)}) {
+  for (cv::Point2d a :
+       {cv::Point2d(m, m), cv::Point2d(g.cols - 1 - m, m),
+        cv::Point2d(g.cols - 1 - m, g.rows - 1 - m), cv::Point2d(m, g.rows - 1 - m)}) {
     s.ball_centre_m = {a.x * g.pitch_m, a.y * g.pitch_m, g.level * g.stroke_m + 0.04};
     cv::Mat f = ren.render(s, Lighting{}, rng);
     Detection d = det.detect(f);
@@ -79,8 +80,14 @@ SimResult run_sim(const SimRunParams& p) {
     ++res.frames;
     res.detections += st.ball_seen;
     res.reacquired = st.reacquired;
-    SimSample s{t, ball.position(), {st.target[0], st.target[1]}, {st.term_centre[0], st.term_centre[1]},
-                {st.ball[0], st.ball[1]}, st.state, st.ball_seen != 0, tracker.path_time()};
+    SimSample s{t,
+                ball.position(),
+                {st.target[0], st.target[1]},
+                {st.term_centre[0], st.term_centre[1]},
+                {st.ball[0], st.ball[1]},
+                st.state,
+                st.ball_seen != 0,
+                tracker.path_time()};
     if (tracker.running()) {
       // Tracking error against the reference on the clock, and the distance from the path.
       double e = cv::norm(s.ball - s.target), d = path->distance_to(s.ball);

@@ -15,7 +15,8 @@ void BallEstimator::predict(double t) {
   double dt = t - t_;
   if (dt <= 0) return;
   t_ = t;
-  kf_.transitionMatrix = (cv::Mat_<double>(4, 4) << 1, 0, dt, 0, 0, 1, 0, dt, 0, 0, 1, 0, 0, 0, 0, 1);
+  kf_.transitionMatrix =
+      (cv::Mat_<double>(4, 4) << 1, 0, dt, 0, 0, 1, 0, dt, 0, 0, 1, 0, 0, 0, 0, 1);
   // Piecewise white acceleration: Q = q [dt^3/3 dt^2/2; dt^2/2 dt] per axis.
   double q = p_.accel_sigma * p_.accel_sigma;
   double a = q * dt * dt * dt / 3, b = q * dt * dt / 2, c = q * dt;
@@ -27,7 +28,8 @@ bool BallEstimator::update(const cv::Point2d& z, double t) {
   if (!init_) {
     kf_.statePost = (cv::Mat_<double>(4, 1) << z.x, z.y, 0, 0);
     double pv = p_.meas_sigma * p_.meas_sigma, vv = p_.init_vel_sigma * p_.init_vel_sigma;
-    kf_.errorCovPost = (cv::Mat_<double>(4, 4) << pv, 0, 0, 0, 0, pv, 0, 0, 0, 0, vv, 0, 0, 0, 0, vv);
+    kf_.errorCovPost =
+        (cv::Mat_<double>(4, 4) << pv, 0, 0, 0, 0, pv, 0, 0, 0, 0, vv, 0, 0, 0, 0, vv);
     kf_.statePre = kf_.statePost.clone();
     kf_.errorCovPre = kf_.errorCovPost.clone();
     t_ = t;
@@ -36,9 +38,9 @@ bool BallEstimator::update(const cv::Point2d& z, double t) {
   }
   // Gate: the innovation beyond what the predicted covariance explains (3 sigma) must be small.
   cv::Point2d pred(kf_.statePre.at<double>(0), kf_.statePre.at<double>(1));
-  double spread = 3.0 * std::sqrt(0.5 * (kf_.errorCovPre.at<double>(0, 0) +
-                                         kf_.errorCovPre.at<double>(1, 1)) +
-                                  p_.meas_sigma * p_.meas_sigma);
+  double spread =
+      3.0 * std::sqrt(0.5 * (kf_.errorCovPre.at<double>(0, 0) + kf_.errorCovPre.at<double>(1, 1)) +
+                      p_.meas_sigma * p_.meas_sigma);
   if (cv::norm(z - pred) > p_.gate + spread) return false;
   kf_.correct((cv::Mat_<double>(2, 1) << z.x, z.y));
   return true;

@@ -19,9 +19,12 @@ VideoCaptureSource::VideoCaptureSource(std::string uri, int width, int height, d
   for (char c : uri_) digits = digits && std::isdigit(static_cast<unsigned char>(c));
   live_ = digits || uri_.rfind("/dev/video", 0) == 0;
   try {
-    if (digits) cap_.open(std::stoi(uri_), cv::CAP_V4L2);
-    else if (live_) cap_.open(uri_, cv::CAP_V4L2);
-    else cap_.open(uri_, cv::CAP_ANY);  // file or printf-style image sequence
+    if (digits)
+      cap_.open(std::stoi(uri_), cv::CAP_V4L2);
+    else if (live_)
+      cap_.open(uri_, cv::CAP_V4L2);
+    else
+      cap_.open(uri_, cv::CAP_ANY);  // file or printf-style image sequence
   } catch (const cv::Exception& e) {
     err_ = e.what();
   }

@@ -19,7 +19,8 @@ bool plot_paths(const std::string& png, const ArrayGeometry& g,
     return cv::Point(static_cast<int>(m + a.x * s), static_cast<int>(W - m - a.y * s));
   };
   for (int r = 0; r < g.rows; ++r)
-    for (int c = 0; c < g.cols; ++c) cv::circle(img, px({double(c), double(r)}), 3, {200, 200, 200}, -1);
+    for (int c = 0; c < g.cols; ++c)
+      cv::circle(img, px({double(c), double(r)}), 3, {200, 200, 200}, -1);
   auto poly = [&](const std::vector<cv::Point2d>& p, cv::Scalar col, int th) {
     std::vector<cv::Point> q;
     for (const auto& a : p) q.push_back(px(a));
@@ -29,14 +30,16 @@ bool plot_paths(const std::string& png, const ArrayGeometry& g,
   const cv::Scalar cols[] = {{200, 60, 0}, {0, 0, 220}, {160, 0, 160}, {0, 140, 200}};
   int y = W + 10;
   cv::putText(img, title, {m, 35}, cv::FONT_HERSHEY_SIMPLEX, 0.7, {0, 0, 0}, 2, cv::LINE_AA);
-  cv::putText(img, "target path", {m, y}, cv::FONT_HERSHEY_SIMPLEX, 0.55, {0, 160, 0}, 2, cv::LINE_AA);
+  cv::putText(img, "target path", {m, y}, cv::FONT_HERSHEY_SIMPLEX, 0.55, {0, 160, 0}, 2,
+              cv::LINE_AA);
   for (size_t i = 0; i < runs.size(); ++i) {
     std::vector<cv::Point2d> b;
     for (const auto& smp : runs[i]->trace) b.push_back(smp.ball);
     cv::Scalar c = cols[i % 4];
     poly(b, c, 2);
     char txt[256];
-    std::snprintf(txt, sizeof txt, "%s: rms err %.2f mod (%.1f mm), max %.2f, path dev rms %.2f, loops %.2f",
+    std::snprintf(txt, sizeof txt,
+                  "%s: rms err %.2f mod (%.1f mm), max %.2f, path dev rms %.2f, loops %.2f",
                   labels[i].c_str(), runs[i]->rms_error, runs[i]->rms_error * g.pitch_m * 1000,
                   runs[i]->max_error, runs[i]->rms_path_dist, runs[i]->loops_done);
     y += 24;

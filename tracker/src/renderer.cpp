@@ -39,8 +39,11 @@ cv::Mat Renderer::render(const SceneState& s, const Lighting& l, cv::RNG& rng,
     double k = amb + (1.0 - amb) * std::max(0.0, n.dot(L));
     return albedo * k;
   };
-  cv::Mat img(cam_.size, CV_32FC3,
-              cv::Scalar(table_albedo[0], table_albedo[1], table_albedo[2]));  // under the array
+  // Buffers are kept between frames: allocating 4 MB images per frame costs more in page
+  // faults than drawing them.
+  img_.create(cam_.size, CV_32FC3);
+  img_.setTo(cv::Scalar(table_albedo[0], table_albedo[1], table_albedo[2]));  // under the array
+  cv::Mat& img = img_;
 
   // The array's base plate, seen through the gaps between covers.
   {
@@ -197,23 +200,38 @@ cv::Mat Renderer::render(const SceneState& s, const Lighting& l, cv::RNG& rng,
 
   if (l.blur_sigma > 0) cv::GaussianBlur(img, img, cv::Size(0, 0), l.blur_sigma);
   // Exposure, white balance and a brightness gradient across the image, then sensor noise.
-  const double cu = 0.5 * cam_.size.width, cv_ = 0.5 * cam_.size.height;
-  const double gx = std::cos(l.gradient_angle), gy = std::sin(l.gradient_angle);
-  cv::Mat noise(cam_.size, CV_32FC3);
-  rng.fill(noise, cv::RNG::NORMAL, 0.0, l.noise_sigma);
-  cv::Mat out(cam_.size, CV_8UC3);
-  for (int v = 0; v < cam_.size.height; ++v) {
-    const auto* in = img.ptr<cv::Vec3f>(v);
-    const auto* nz = noise.ptr<cv::Vec3f>(v);
-    auto* o = out.ptr<cv::Vec3b>(v);
-    for (int u = 0; u < cam_.size.width; ++u) {
-      double gr = l.gain * (1.0 + 0.5 * l.gradient * ((u - cu) * gx + (v - cv_) * gy) / cu);
-      for (int ch = 0; ch < 3; ++ch) {
-        double val = 255.0 * in[u][ch] * gr * l.tint[ch] + nz[u][ch];
-        o[u][ch] = cv::saturate_cast<uchar>(val);
-      }
-    }
+  const int W = cam_.size.width, H = cam_.size.height;
+  const double cu = 0.5 * W, cv_ = 0.5 * H;
+  const cv::Vec4d key{l.gradient, l.gradient_angle, l.tint[0] + 10 * l.tint[1], l.tint[2]};
+  if (g3_.size() != cam_.size || key != g3_key_) {
+    const double k = 0.5 * l.gradient / cu;
+    cv::Mat ru(1, W, CV_32F), rv(H, 1, CV_32F);
+    for (int u = 0; u < W; ++u)
+      ru.at<float>(u) = static_cast<float>(k * (u - cu) * std::cos(l.gradient_angle));
+    for (int v = 0; v < H; ++v)
+      rv.at<float>(v) = static_cast<float>(k * (v - cv_) * std::sin(l.gradient_angle));
+    cv::Mat gm = cv::repeat(ru, H, 1) + cv::repeat(rv, 1, W) + 1.0;
+    std::vector<cv::Mat> ch(3);
+    for (int c = 0; c < 3; ++c) ch[static_cast<size_t>(c)] = gm * (255.0 * l.tint[c]);
+    cv::merge(ch, g3_);
+    g3_key_ = key;
   }
+  cv::multiply(img, g3_, img);
+  if (l.noise_sigma > 0) {
+    // Unit-normal noise drawn once; each frame takes a crop at a random offset (4096 different
+    // fields), which keeps a 640x480 frame's noise at a fraction of a millisecond.
+    constexpr int kPad = 64;
+    if (noise_pool_.rows != H + kPad || noise_pool_.cols != W + kPad) {
+      noise_pool_.create(H + kPad, W + kPad, CV_32FC3);
+      cv::RNG pool_rng(0x6e6f697365);
+      pool_rng.fill(noise_pool_, cv::RNG::NORMAL, 0.0, 1.0);
+    }
+    int ox = rng.uniform(0, kPad), oy = rng.uniform(0, kPad);
+    cv::scaleAdd(noise_pool_(cv::Rect(ox, oy, W, H)), l.noise_sigma / std::max(1e-3, l.gain), img,
+                 img);
+  }
+  cv::Mat out;
+  img.convertTo(out, CV_8UC3, l.gain);  // exposure; saturating
   if (truth) *truth = t;
   return out;
 }

@@ -70,7 +70,9 @@ std::vector<double> LocalSurface::targets() const {
   return t;
 }
 
-std::vector<double> LocalSurface::heights() const { return pos_; }
+std::vector<double> LocalSurface::heights() const {
+  return pos_;
+}
 
 void LocalSurface::step(double dt) {
   t_ += dt;
@@ -90,7 +92,8 @@ void LocalSurface::step(double dt) {
       if (pa_encode(&m, &f, &clamped) != PA_OK) ok = false;  // the daemon rejects, never clamps
       frames.push_back(f);
     }
-    if (!ok) ++rejected_;
+    if (!ok)
+      ++rejected_;
     else
       for (const pa_frame& f : frames) {
         for (pa_core& m : core_) pa_core_handle(&m, &f);

@@ -44,10 +44,12 @@ Status Tracker::process(const Frame& f) {
     cv::Point2d c = cal_.to_image(est_.position());
     double r = cal_.ball_radius_px > 0 ? cal_.ball_radius_px : det_.params().radius_max_px;
     int m = static_cast<int>(1.6 * r + 12 + 4 * misses_);
-    d = det_.detect_in(f.bgr, cv::Rect(static_cast<int>(c.x) - m, static_cast<int>(c.y) - m, 2 * m, 2 * m));
+    d = det_.detect_in(
+        f.bgr, cv::Rect(static_cast<int>(c.x) - m, static_cast<int>(c.y) - m, 2 * m, 2 * m));
   }
   if (!d.found) d = det_.detect(f.bgr);
-  st.detect_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  st.detect_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 
   bool accepted = false;
   if (d.found) {
@@ -65,7 +67,8 @@ Status Tracker::process(const Frame& f) {
     st.reject = d.reject;
   }
   st.ball_seen = accepted;
-  if (accepted) misses_ = 0;
+  if (accepted)
+    misses_ = 0;
   else {
     ++misses_;
     ++frames_lost_;
@@ -132,7 +135,8 @@ Status Tracker::process(const Frame& f) {
   st.frames_lost = frames_lost_;
   st.reacquired = reacquired_;
   st.utime = now_utime();
-  st.latency_ms = static_cast<double>(st.utime - f.utime) * 1e-3;  // meaningful when frames carry the wall clock
+  st.latency_ms = static_cast<double>(st.utime - f.utime) *
+                  1e-3;  // meaningful when frames carry the wall clock
   sink_.status(st);
   return st;
 }

@@ -17,7 +17,8 @@ Polyline::Polyline(std::vector<cv::Point2d> pts, double speed, bool closed)
     : pts_(std::move(pts)), speed_(speed), closed_(closed) {
   if (closed_ && !pts_.empty()) pts_.push_back(pts_.front());
   cum_.push_back(0);
-  for (size_t i = 1; i < pts_.size(); ++i) cum_.push_back(cum_.back() + cv::norm(pts_[i] - pts_[i - 1]));
+  for (size_t i = 1; i < pts_.size(); ++i)
+    cum_.push_back(cum_.back() + cv::norm(pts_[i] - pts_[i - 1]));
 }
 
 cv::Point2d Polyline::point_at(double s) const {
@@ -33,7 +34,8 @@ RefPoint Polyline::at(double t) const {
   RefPoint r;
   double L = length();
   double s = speed_ * std::max(0.0, t);
-  if (closed_ && L > 0) s = std::fmod(s, L);
+  if (closed_ && L > 0)
+    s = std::fmod(s, L);
   else if (s >= L) {
     r.p = pts_.back();
     return r;  // at rest at the end
@@ -71,7 +73,8 @@ double Polyline::progress_of(const cv::Point2d& p) const {
 
 double Polyline::distance_to(const cv::Point2d& p) const {
   double best = pts_.size() == 1 ? cv::norm(p - pts_[0]) : 1e300;
-  for (size_t i = 1; i < pts_.size(); ++i) best = std::min(best, seg_nearest(pts_[i - 1], pts_[i], p).first);
+  for (size_t i = 1; i < pts_.size(); ++i)
+    best = std::min(best, seg_nearest(pts_[i - 1], pts_[i], p).first);
   return best;
 }
 
@@ -90,7 +93,9 @@ double Circle::progress_of(const cv::Point2d& p) const {
   return a * r_;
 }
 
-double Circle::distance_to(const cv::Point2d& p) const { return std::abs(cv::norm(p - c_) - r_); }
+double Circle::distance_to(const cv::Point2d& p) const {
+  return std::abs(cv::norm(p - c_) - r_);
+}
 
 std::unique_ptr<Trajectory> paper_rectangle(const ArrayGeometry& g, double w, double h,
                                             double speed_mps) {
@@ -105,7 +110,8 @@ std::unique_ptr<Trajectory> paper_rectangle(const ArrayGeometry& g, double w, do
 std::unique_ptr<Trajectory> parse_trajectory(const std::string& spec, const ArrayGeometry& g,
                                              double speed_mps, std::string* err) {
   auto colon = spec.find(':');
-  std::string kind = spec.substr(0, colon), args = colon == std::string::npos ? "" : spec.substr(colon + 1);
+  std::string kind = spec.substr(0, colon),
+              args = colon == std::string::npos ? "" : spec.substr(colon + 1);
   const double v = speed_mps / g.pitch_m;
   auto inside = [&](cv::Point2d p) {
     return p.x >= 0 && p.y >= 0 && p.x <= g.cols - 1 && p.y <= g.rows - 1;
@@ -118,7 +124,8 @@ std::unique_ptr<Trajectory> parse_trajectory(const std::string& spec, const Arra
     double w = 0, h = 0;
     char comma = 0;
     std::istringstream is(args);
-    if (!(is >> w >> comma >> h) || comma != ',' || w <= 0 || h <= 0 || w > g.cols - 1 || h > g.rows - 1) {
+    if (!(is >> w >> comma >> h) || comma != ',' || w <= 0 || h <= 0 || w > g.cols - 1 ||
+        h > g.rows - 1) {
       *err = "rect:W,H needs 0 < W <= cols-1 and 0 < H <= rows-1 (modules), got '" + args + "'";
       return nullptr;
     }

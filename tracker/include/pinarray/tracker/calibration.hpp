@@ -27,8 +27,8 @@ struct Calibration {
 
   // >= 4 correspondences, no 3 of the first 4 collinear. Empty with *err on failure.
   static std::optional<Calibration> from_points(const std::vector<cv::Point2d>& image_pts,
-                                                const std::vector<cv::Point2d>& array_pts,
-                                                int rows, int cols, std::string* err);
+                                                const std::vector<cv::Point2d>& array_pts, int rows,
+                                                int cols, std::string* err);
   // YAML (cv::FileStorage). load() checks every field and says what is wrong.
   bool save(const std::string& path, std::string* err) const;
   static std::optional<Calibration> load(const std::string& path, std::string* err);

@@ -2,11 +2,11 @@
 // surface -> ball -> next frame. Used by the tests and by `pinarray-tracker sim`.
 #pragma once
 
-#include <cstdint>  // uint64_t
+#include <cstdint>     // uint64_t
 #include <functional>  // std::function
-#include <optional>  // std::optional
-#include <string>   // std::string
-#include <vector>   // std::vector
+#include <optional>    // std::optional
+#include <string>      // std::string
+#include <vector>      // std::vector
 
 #include <opencv2/core.hpp>  // cv::Point2d
 
@@ -25,12 +25,12 @@ struct SimRunParams {
   double loops = 1.0;             // how long to run the path clock (in loops), after approach
   double max_time_s = 30;
   double fps = 60;
-  bool oblique = false;           // camera view
+  bool oblique = false;  // camera view
   Lighting lighting;
   double flicker = 0.15;
   uint64_t seed = 1;
   double tau_s = 0.05, bus_delay_s = 0.004;
-  cv::Point2d start_offset{0, 0};  // ball start relative to the path start, modules
+  cv::Point2d start_offset{0, 0};            // ball start relative to the path start, modules
   std::function<bool(double)> ball_visible;  // e.g. hide the ball for a while
 };
 
@@ -46,9 +46,9 @@ struct SimResult {
   std::vector<SimSample> trace;
   std::vector<cv::Point2d> path_outline;
   Calibration calibration;
-  double rms_error = 0, max_error = 0;        // |ball - reference(t)| while the clock runs
+  double rms_error = 0, max_error = 0;          // |ball - reference(t)| while the clock runs
   double rms_path_dist = 0, max_path_dist = 0;  // distance of the ball from the path
-  double loops_done = 0;  // net progress of the ball along the path, in loops
+  double loops_done = 0;                        // net progress of the ball along the path, in loops
   bool fell_off = false;
   int frames = 0, detections = 0, reacquired = 0;
   std::string error;  // setup failure (empty when it ran)

@@ -6,9 +6,9 @@
 
 #include <opencv2/core.hpp>  // cv::Point2d
 
-#include "pinarray/plan_t.hpp"            // pinarray::plan_t
-#include "pinarray/protocol.h"            // pa_msg
-#include "pinarray/tracker/geometry.hpp"  // ArrayGeometry, BallSpec
+#include "pinarray/plan_t.hpp"              // pinarray::plan_t
+#include "pinarray/protocol.h"              // pa_msg
+#include "pinarray/tracker/geometry.hpp"    // ArrayGeometry, BallSpec
 #include "pinarray/tracker/trajectory.hpp"  // RefPoint
 
 namespace pinarray::tracker {

@@ -7,8 +7,10 @@
 namespace pinarray::tracker {
 
 struct EstimatorParams {
-  double accel_sigma = 40.0;  // white-noise acceleration, modules/s^2 (the slope gives ~80 max)
-  double meas_sigma = 0.04;   // detection + homography noise, modules (about 1 px)
+  // White-noise acceleration, modules/s^2: the term can give 80, but a ball on the path mostly
+  // sees a few; larger makes the velocity follow the detection noise.
+  double accel_sigma = 6.0;
+  double meas_sigma = 0.02;   // detection + homography noise, modules (about 0.5 px)
   double gate = 0.8;          // a detection farther than this (modules) from the prediction
                               // after the innovation's own spread is taken out is rejected
   double init_vel_sigma = 5;  // modules/s, uncertainty of the velocity at (re)acquisition

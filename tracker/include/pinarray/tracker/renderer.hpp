@@ -63,6 +63,9 @@ class Renderer {
   ArrayGeometry g_;
   BallSpec b_;
   CameraModel cam_;
+  mutable cv::Mat noise_pool_;  // unit-normal sensor noise, cropped per frame
+  mutable cv::Mat img_, g3_;    // frame buffer; white balance x gradient gain map
+  mutable cv::Vec4d g3_key_;
 };
 
 }  // namespace pinarray::tracker

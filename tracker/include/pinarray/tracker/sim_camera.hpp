@@ -25,7 +25,7 @@ class SimCamera : public FrameSource {
 
   Lighting lighting;
   double flicker = 0.15;  // exposure drifts by this fraction (slow sine + per-frame jitter)
-  std::function<bool(double)> ball_visible;                       // default: always
+  std::function<bool(double)> ball_visible;                                    // default: always
   std::function<std::vector<Occluder>(double, const RenderTruth&)> occluders;  // default: none
   bool wall_clock = false;  // stamp frames with the wall clock instead of simulated time
 

@@ -60,7 +60,8 @@ class LocalSurface : public Surface {
 // Heights the daemon publishes (array_state_t.position, channel PINARRAY_ARRAY).
 class ExternalSurface : public Surface {
  public:
-  explicit ExternalSurface(ArrayGeometry g) : g_(g), h_(static_cast<size_t>(g.rows * g.cols), g.level) {}
+  explicit ExternalSurface(ArrayGeometry g)
+      : g_(g), h_(static_cast<size_t>(g.rows * g.cols), g.level) {}
   // False (and nothing changes) if the message's size does not match the array.
   bool on_array_state(const pinarray::array_state_t& s);
   std::vector<double> heights() const override;

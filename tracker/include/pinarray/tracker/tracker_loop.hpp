@@ -2,17 +2,17 @@
 // Gaussian -> publish the plan (latest wins) and the status. Lost ball: hold the last shape.
 #pragma once
 
-#include <cstdint>  // int64_t
+#include <cstdint>   // int64_t
 #include <optional>  // std::optional
 
-#include "pinarray/tracker/calibration.hpp"    // Calibration
-#include "pinarray/tracker/controller.hpp"     // RbfController, RbfTerm
-#include "pinarray/tracker/detector.hpp"       // BallDetector
-#include "pinarray/tracker/estimator.hpp"      // BallEstimator
-#include "pinarray/tracker/frame_source.hpp"   // Frame
+#include "pinarray/tracker/calibration.hpp"     // Calibration
+#include "pinarray/tracker/controller.hpp"      // RbfController, RbfTerm
+#include "pinarray/tracker/detector.hpp"        // BallDetector
+#include "pinarray/tracker/estimator.hpp"       // BallEstimator
+#include "pinarray/tracker/frame_source.hpp"    // Frame
 #include "pinarray/tracker/plan_publisher.hpp"  // PlanSink
-#include "pinarray/tracker/trajectory.hpp"     // Trajectory
-#include "pinarray/tracker_status_t.hpp"       // pinarray::tracker_status_t
+#include "pinarray/tracker/trajectory.hpp"      // Trajectory
+#include "pinarray/tracker_status_t.hpp"        // pinarray::tracker_status_t
 
 namespace pinarray::tracker {
 
@@ -21,9 +21,9 @@ struct TrackerParams {
   EstimatorParams estimate;
   DetectorParams detect;
   bool open_loop = false;
-  int coast_frames = 8;         // missed frames before the ball counts as lost
-  double approach_tol = 0.5;    // closed loop: the path clock starts once the ball is this close
-  double approach_hold_s = 0.3; // to the start point (modules) for this long
+  int coast_frames = 8;          // missed frames before the ball counts as lost
+  double approach_tol = 0.5;     // closed loop: the path clock starts once the ball is this close
+  double approach_hold_s = 0.3;  // to the start point (modules) for this long
 };
 
 class Tracker {
