@@ -65,7 +65,9 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
 #endif
 
 /* Widening 16x16 products: written so avr-gcc picks its 16x16->32 helpers, not __mulsi3. */
-PA_INLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) { return (uint32_t)a * (uint32_t)b; }
+/* Out of line on purpose: inlined, avr-gcc loses that both operands are 16-bit and calls
+ * __mulsi3 (32x32, about twice the cycles of its 16x16 helper). */
+PA_NOINLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) { return (uint32_t)a * (uint32_t)b; }
 PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) { return (int32_t)a * (int32_t)b; }
 
 /* floor(p / 2^k) for constant 8 < k < 16, from the 16-bit halves of p. */
