@@ -1,9 +1,10 @@
 // Daemon wiring: LCM subscriptions -> validation -> scheduler; bus receive -> feedback; status.
 #include "daemon.hpp"
 
-#include <cmath>    // std::lround
-#include <cstdio>   // std::fprintf
-#include <utility>  // std::move
+#include <algorithm>  // std::min, std::max
+#include <cmath>      // std::lround
+#include <cstdio>     // std::fprintf
+#include <utility>    // std::move
 
 #include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
 #include "pinarray/feedback_t.hpp"     // pinarray::feedback_t
@@ -303,7 +304,15 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
   const int64_t array_ns = cfg_.array_hz > 0 ? static_cast<int64_t>(1e9 / cfg_.array_hz) : 0;
   int64_t next_status = mono_ns(), next_array = next_status, next_line = next_status + 1000000000LL;
   while (!stop.load()) {
-    lcm_->handleTimeout(5);
+    // Sleep in LCM until the next thing to publish or check (few wakeups: matters on small
+    // boards and in the emulated test VM), at most 20 ms so the watchdog check stays prompt.
+    {
+      int64_t next = std::min(next_status, next_line);
+      if (array_ns) next = std::min(next, next_array);
+      const int64_t wait_ms =
+          std::max<int64_t>(1, std::min<int64_t>(20, (next - mono_ns()) / 1000000));
+      lcm_->handleTimeout(static_cast<int>(wait_ms));
+    }
     if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
     const int64_t now = mono_ns();
     notifier_.watchdog(sched_->progress(), now);

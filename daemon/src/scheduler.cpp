@@ -251,6 +251,9 @@ void Scheduler::run() {
         // The bus came back (reopened here or by the receive thread): the modules may have
         // missed frames, so the current shape goes out again from its first frame.
         seen_reopens_ = reopens;
+        std::fprintf(stderr,
+                     "pinarrayd: bus %s reopened; re-sending the current shape (%zu frames)\n",
+                     bus_.name().c_str(), plan_.frames.size());
         if (!plan_.frames.empty()) {
           plan_pos_ = 0;
           ++counters_.restarts;

@@ -74,3 +74,20 @@ foreach(t vcan_codec vcan_timing vcan_delay vcan_faults)
                        PROPERTIES RESOURCE_LOCK vcan LABELS vcan)
   pinarray_vcan_test(${t})
 endforeach()
+# The ENOBUFS flood needs sch_tbf in the VM (tests/vcan loads CAN modules only so far).
+add_executable(vcan_enobufs vcan_enobufs.cpp)
+target_link_libraries(vcan_enobufs PRIVATE pinarray::core pinarray_lcmtypes GTest::gtest_main Threads::Threads)
+target_compile_options(vcan_enobufs PRIVATE ${PINARRAY_WARNINGS})
+target_compile_definitions(vcan_enobufs PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pinarrayd>")
+add_dependencies(vcan_enobufs pinarrayd)
+gtest_discover_tests(vcan_enobufs TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30
+                     PROPERTIES RESOURCE_LOCK vcan LABELS vcan)
+option(PINARRAY_VCAN_TBF "the vcan VM loads sch_tbf: run the daemon's ENOBUFS flood there" OFF)
+if(PINARRAY_VCAN_TBF)
+  pinarray_vcan_test(vcan_enobufs)
+endif()
+
+# Benchmarks (not ctest): build/tests/daemon/bench_daemon [--no-realtime]; see docs/bench/daemon.md.
+add_executable(bench_daemon bench_daemon.cpp)
+target_link_libraries(bench_daemon PRIVATE pinarrayd_lib)
+target_compile_options(bench_daemon PRIVATE ${PINARRAY_WARNINGS})

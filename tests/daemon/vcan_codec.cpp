@@ -98,8 +98,14 @@ TEST(VcanCodec, GoldenPlansOverTheRealSocket) {
   const bool have_candump = vcan::sh("command -v candump >/dev/null 2>&1") == 0;
   const std::string dump =
       testing::TempDir() + "pinarrayd_candump_" + std::to_string(getpid()) + ".log";
-  if (have_candump)
-    vcan::sh("candump -L vcan0 > " + dump + " 2>/dev/null & echo $! > " + dump + ".pid");
+  // -n: candump exits by itself after exactly the frames expected (16 geometry + the golden
+  // plans), flushing its output; one frame missing and it is still running at the end.
+  size_t total = 16;
+  for (const Golden& g : golden()) total += g.frames.size();
+  if (have_candump) {
+    vcan::sh("candump -L -n " + std::to_string(total) + " vcan0 > " + dump +
+             " 2>/dev/null & echo $! > " + dump + ".pid");
+  }
   vcan::Capture cap;
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   vcan::Daemon d({"--t-msg", "0.001"});
@@ -129,14 +135,21 @@ TEST(VcanCodec, GoldenPlansOverTheRealSocket) {
   EXPECT_GE(d.status().plans_rejected, 1);
   EXPECT_EQ(d.stop(), 0);
   if (have_candump) {
-    vcan::sh("kill $(cat " + dump + ".pid) 2>/dev/null; sleep 0.2");
+    bool exited = false;
+    for (int i = 0; i < 100 && !exited; ++i) {
+      exited = vcan::sh("kill -0 $(cat " + dump + ".pid) 2>/dev/null") != 0;
+      if (!exited) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (!exited) vcan::sh("kill $(cat " + dump + ".pid) 2>/dev/null");
+    EXPECT_TRUE(exited) << "candump did not see all " << total << " frames";
     FILE* f = std::fopen(dump.c_str(), "r");
     ASSERT_NE(f, nullptr);
     std::vector<pa_frame> got;
     char line[256];
+    int skip = 16;  // the startup geometry, checked above
     while (std::fgets(line, sizeof(line), f)) {
       pa_frame fr{};
-      if (parse_candump(line, &fr) && PA_ID_FC(fr.id) != PA_FC_CONFIG) got.push_back(fr);
+      if (parse_candump(line, &fr) && skip-- <= 0) got.push_back(fr);
     }
     std::fclose(f);
     expect_same(got, want, "candump -L");

@@ -61,7 +61,9 @@ TEST(VcanDelay, SequentialGrowsAsTmsgTimesNMinusOneBroadcastStaysZero) {
       << "geometry";
   mods.feed(cap.frames(), nullptr);
   int64_t id = 1;
-  std::printf("method      T_msg_ms  N  delay_ms  expected_ms\n");
+  ASSERT_TRUE(d.wait_frames_sent(16, 5));
+  int64_t sent = d.status().frames_sent;
+  std::printf("method      T_msg_ms  N  delay_ms  expected_ms  deadline_misses\n");
   struct Point {
     double t;
     std::vector<int> ns;
@@ -74,10 +76,12 @@ TEST(VcanDelay, SequentialGrowsAsTmsgTimesNMinusOneBroadcastStaysZero) {
       for (int method = 0; method < 2; ++method) {
         const bool broadcast = method == 1;
         double sum = 0;
+        int64_t run_misses = 0;
         for (int k = 0; k < 2; ++k) {
           const bool one = k == 0;
           std::vector<int64_t> change(16, 0);
           const size_t start = cap.frames().size();
+          const int64_t misses0 = d.status().deadline_misses;
           const size_t frames = broadcast ? 1 : static_cast<size_t>(n);
           d.publish(refresh(broadcast, n, one, pt.t, id++));
           ASSERT_TRUE(
@@ -93,14 +97,27 @@ TEST(VcanDelay, SequentialGrowsAsTmsgTimesNMinusOneBroadcastStaysZero) {
                       32768 + (one ? kOne : 0));
           }
           sum += static_cast<double>(last - first) / 1e6;
+          sent += static_cast<int64_t>(frames);
+          ASSERT_TRUE(d.wait_frames_sent(sent, 5));
+          run_misses += d.status().deadline_misses - misses0;
         }
         const double delay = sum / 2, expect = broadcast ? 0.0 : pt.t * 1e3 * (n - 1);
-        std::printf("%-10s  %8.0f  %2d  %8.3f  %11.1f\n", broadcast ? "broadcast" : "sequential",
-                    pt.t * 1e3, n, delay, expect);
+        std::printf("%-10s  %8.0f  %2d  %8.3f  %11.1f  %lld\n",
+                    broadcast ? "broadcast" : "sequential", pt.t * 1e3, n, delay, expect,
+                    static_cast<long long>(run_misses));
         if (broadcast) {
           EXPECT_EQ(delay, 0.0) << "one frame reaches every module at once";
         } else {
-          EXPECT_NEAR(delay, expect, pt.t * 1e3 * 0.25 + 0.5) << "N " << n << " T " << pt.t;
+          const double tm = pt.t * 1e3;
+          if (run_misses == 0) {  // the paper's relation, tight
+            EXPECT_NEAR(delay, expect, tm * 0.25 + 0.5) << "N " << n << " T " << pt.t;
+          } else {
+            // A late first frame shortens the span by < T; a re-anchor after m counted misses
+            // shifts the rest by < (m + 1) T: never faster than T_msg, slower only by misses.
+            EXPECT_GE(delay, expect - tm) << "N " << n << " T " << pt.t;
+            EXPECT_LE(delay, expect + tm * (1.0 + static_cast<double>(run_misses)) + 0.5)
+                << "N " << n << " T " << pt.t;
+          }
         }
       }
     }

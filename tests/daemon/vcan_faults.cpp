@@ -1,6 +1,5 @@
-// Fault recovery on vcan0: the interface goes down and up in the middle of a plan (the daemon
-// reopens and re-sends the shape from its first frame), and a shaped, tiny transmit queue makes
-// sends fail with ENOBUFS/EAGAIN (the daemon waits and resends: no frame lost or reordered).
+// Fault recovery on vcan0: the interface goes down and up in the middle of a plan; the daemon
+// reopens and re-sends the shape from its first frame.
 #include "vcan_rig.hpp"  // vcan::Capture, vcan::Daemon
 
 using testing_pa::item;
@@ -30,56 +29,33 @@ TEST(VcanFaults, InterfaceDownUpResendsTheShapeFromItsStart) {
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   EXPECT_TRUE(d.alive());
   ASSERT_EQ(vcan::sh("ip link set vcan0 up"), 0);
-  // After the interface is back: frame 0 again, then the whole plan in order.
-  auto complete = [n](const std::vector<vcan::Cap>& v) {
-    for (size_t i = 1; i < v.size(); ++i) {
-      if (index_of(v[i].f) == 0 && v.size() - i >= static_cast<size_t>(n)) return true;
+  // After the interface is back: frame 0 again, then the whole plan in order. The bus may go
+  // down/up more than once around `ip link set up`; every reopen re-sends from frame 0, so the
+  // capture is runs 0, 1, 2, ... each in order, at least two of them, the last complete.
+  auto runs_of = [](const std::vector<vcan::Cap>& v) {
+    std::vector<std::vector<int>> runs;
+    for (const vcan::Cap& c : v) {
+      const int i = index_of(c.f);
+      if (i == 0 || runs.empty()) runs.emplace_back();
+      runs.back().push_back(i);
     }
-    return false;
+    return runs;
+  };
+  auto complete = [&](const std::vector<vcan::Cap>& v) {
+    const auto r = runs_of(v);
+    return r.size() >= 2 && r.back().size() >= static_cast<size_t>(n);
   };
   ASSERT_TRUE(cap.wait(complete, 10)) << "the plan was not re-sent from its start";
-  const auto v = cap.frames();
-  size_t restart = 0;
-  for (size_t i = 1; i < v.size(); ++i) {
-    if (index_of(v[i].f) == 0) restart = i;
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const auto runs = runs_of(cap.frames());
+  std::printf("down/up: %zu runs from frame 0 (first %zu frames before the fault)\n", runs.size(),
+              runs[0].size());
+  for (size_t r = 0; r < runs.size(); ++r) {
+    for (size_t k = 0; k < runs[r].size(); ++k)
+      ASSERT_EQ(runs[r][k], static_cast<int>(k)) << "run " << r << " in order";
   }
-  for (size_t i = 0; i < restart; ++i)
-    EXPECT_EQ(index_of(v[i].f), static_cast<int>(i)) << "before the fault, in order";
-  for (int k = 0; k < n; ++k)
-    EXPECT_EQ(index_of(v[restart + static_cast<size_t>(k)].f), k) << "after the restart";
+  EXPECT_EQ(runs.back().size(), static_cast<size_t>(n)) << "the last run is the whole plan, once";
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   EXPECT_EQ(d.status().bus_state, pinarray::status_t::BUS_OK);
   EXPECT_EQ(d.stop(), 0);
-}
-
-TEST(VcanFaults, EnobufsFloodLosesNothing) {
-  const std::string why = vcan::unavailable();
-  if (!why.empty()) GTEST_SKIP() << why;
-  // A token bucket of ~600 frames/s with room for 4 frames: the daemon's bus-limited sender
-  // overruns it at once. Needs tc and sch_tbf in the VM.
-  vcan::sh("tc qdisc del dev vcan0 root 2>/dev/null");
-  if (vcan::sh("ip link set vcan0 txqueuelen 4 && tc qdisc add dev vcan0 root tbf rate 80kbit "
-               "burst 64 limit 64") != 0) {
-    GTEST_SKIP() << "tc tbf qdisc unavailable (tc and sch_tbf.ko needed)";
-  }
-  {
-    vcan::Capture cap;
-    vcan::Daemon d({"--mode", "bus-limited", "--no-geometry"});
-    ASSERT_TRUE(d.wait_status(10));
-    const int n = 400;
-    d.publish(numbered(n, 6));
-    ASSERT_TRUE(cap.wait(
-        [n](const std::vector<vcan::Cap>& v) { return v.size() >= static_cast<size_t>(n); }, 20));
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    const auto v = cap.frames();
-    ASSERT_EQ(v.size(), static_cast<size_t>(n)) << "lost or duplicated frames";
-    for (int k = 0; k < n; ++k) EXPECT_EQ(index_of(v[static_cast<size_t>(k)].f), k) << "order";
-    const auto st = d.status();
-    std::printf("flood: %d frames through a 4-frame tbf queue, enobufs/eagain events %lld\n", n,
-                static_cast<long long>(st.enobufs));
-    EXPECT_GT(st.enobufs, 0) << "the flood never filled the queue";
-    EXPECT_EQ(d.stop(), 0);
-  }
-  vcan::sh("tc qdisc del dev vcan0 root");
-  vcan::sh("ip link set vcan0 txqueuelen 0");
 }

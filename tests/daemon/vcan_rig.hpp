@@ -85,7 +85,7 @@ class Capture {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
     while (std::chrono::steady_clock::now() < end) {
       if (pred(frames())) return true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     return pred(frames());
   }
@@ -175,6 +175,15 @@ class Daemon {
   bool have_status() {
     std::lock_guard<std::mutex> lk(mu_);
     return got_;
+  }
+  // Wait for a status that counts at least `frames` frames sent (status is ~10 Hz).
+  bool wait_frames_sent(int64_t frames, double s) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(s);
+    while (std::chrono::steady_clock::now() < end) {
+      if (have_status() && status().frames_sent >= frames) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
   }
   bool wait_status(double s) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(s);
