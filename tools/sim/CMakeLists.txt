@@ -18,7 +18,8 @@ else()
 endif()
 
 add_library(pinarray_sim STATIC src/motor.cpp src/can_bus.cpp src/module.cpp src/array.cpp
-            src/lcm_state.cpp ${CMAKE_SOURCE_DIR}/daemon/src/can_timing.cpp)
+            src/lcm_state.cpp src/plan_runner.cpp src/socketcan_port.cpp
+            ${CMAKE_SOURCE_DIR}/daemon/src/can_timing.cpp)
 target_include_directories(pinarray_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                         PRIVATE ${CMAKE_SOURCE_DIR}/daemon/src)
 target_link_libraries(pinarray_sim PUBLIC pinarray::core ${PINARRAY_SIM_LOGIC} Eigen3::Eigen
@@ -27,7 +28,7 @@ target_compile_options(pinarray_sim PRIVATE ${PINARRAY_WARNINGS})
 add_library(pinarray::sim ALIAS pinarray_sim)
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/apps/pinarray_sim.cpp)
-add_executable(pinarray-sim apps/pinarray_sim.cpp src/socketcan_port.cpp)
+add_executable(pinarray-sim apps/pinarray_sim.cpp)
 target_link_libraries(pinarray-sim PRIVATE pinarray_sim CLI11::CLI11 Threads::Threads)
 target_compile_options(pinarray-sim PRIVATE ${PINARRAY_WARNINGS})
 install(TARGETS pinarray-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
