@@ -32,6 +32,8 @@ std::string Daemon::start() {
     sc.txqueuelen = cfg_.sim_txqueuelen;
     sc.tau_s = cfg_.sim_tau_s;
     sc.heartbeat = cfg_.sim_heartbeat;
+    sc.realtime = cfg_.realtime;
+    sc.rt_priority = std::min(99, cfg_.rt_priority + 1);
     auto sb = std::make_unique<SimBus>(sc);
     sim_ = sb.get();
     bus_ = std::move(sb);

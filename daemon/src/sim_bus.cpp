@@ -1,7 +1,9 @@
 // Simulated CAN bus and modules: a discrete-event model paced to real time.
 #include "sim_bus.hpp"
 
-#include <time.h>  // clock_nanosleep, TIMER_ABSTIME
+#include <pthread.h>  // pthread_setschedparam
+#include <sched.h>    // SCHED_FIFO
+#include <time.h>     // clock_nanosleep, TIMER_ABSTIME
 
 #include <algorithm>  // std::min, std::max
 #include <chrono>     // std::chrono::nanoseconds
@@ -209,6 +211,11 @@ int64_t SimBus::next_timer() const {
 }
 
 void SimBus::run() {
+  if (cfg_.realtime) {
+    sched_param sp{};
+    sp.sched_priority = cfg_.rt_priority;
+    (void)pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);  // best effort
+  }
   std::unique_lock<std::mutex> lk(mu_);
   while (running_) {
     const int64_t now = mono_ns();

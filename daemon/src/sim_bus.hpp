@@ -28,6 +28,10 @@ struct SimConfig {
   double tau_s = 0.05;     // actuator time constant of the first-order model
   bool heartbeat = true;   // each module sends HEARTBEAT about once a second
   size_t rx_queue = 4096;  // module -> host frames waiting for receive()
+  // The simulated controller stands in for hardware that never wakes late: SCHED_FIFO for its
+  // thread when permitted (only with the daemon's realtime option).
+  bool realtime = false;
+  int rt_priority = 51;
 };
 
 struct SimModuleView {

@@ -22,8 +22,9 @@ using namespace pinarrayd;
 
 namespace {
 
-SimConfig sim4x4(int64_t bitrate, int txq) {
+SimConfig sim4x4(int64_t bitrate, int txq, bool rt) {
   SimConfig c;
+  c.realtime = rt;
   for (const ModulePlace& m : Layout::raster(4, 4).modules) c.modules.push_back({m.node, m.x, m.y});
   c.bitrate = bitrate;
   c.txqueuelen = txq;
@@ -52,7 +53,7 @@ Plan random_terms(int n, uint32_t seed) {
 }
 
 void period_bench(double t_msg_s, int frames, bool rt) {
-  SimBus bus(sim4x4(500000, 10));
+  SimBus bus(sim4x4(500000, 10, rt));
   SchedulerConfig sc;
   sc.t_msg_ns = static_cast<int64_t>(t_msg_s * 1e9);
   sc.realtime = rt;
@@ -128,7 +129,7 @@ void latency_bench(int plans, bool rt) {
 }
 
 void throughput_bench(int64_t bitrate, double seconds, bool rt) {
-  SimBus bus(sim4x4(bitrate, 10));
+  SimBus bus(sim4x4(bitrate, 10, rt));
   SchedulerConfig sc;
   sc.mode = SchedMode::BusLimited;
   sc.realtime = rt;
