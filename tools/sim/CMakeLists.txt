@@ -33,3 +33,8 @@ target_link_libraries(pinarray-sim PRIVATE pinarray_sim CLI11::CLI11 Threads::Th
 target_compile_options(pinarray-sim PRIVATE ${PINARRAY_WARNINGS})
 install(TARGETS pinarray-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# Simulated-time / wall-time ratio (docs/bench/sim.md).
+add_executable(bench_sim bench/bench_sim.cpp)
+target_link_libraries(bench_sim PRIVATE pinarray_sim benchmark::benchmark)
+target_compile_options(bench_sim PRIVATE ${PINARRAY_WARNINGS})
