@@ -10,10 +10,11 @@ get_filename_component(repo ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
 # no bytecode or pytest cache is written into the source tree.
 set(py_env "PYTHONPATH=${repo}/python:${PINARRAY_LCM_PYTHONPATH}" "PYTHONDONTWRITEBYTECODE=1"
            "PINARRAY_GOLDEN_JSON=${PINARRAY_GOLDEN_JSON}" "PINARRAY_DBC=${repo}/docs/pinarray.dbc"
-           "PINARRAY_PROTOCOL_H=${repo}/firmware/include/pinarray/protocol.h")
+           "PINARRAY_PROTOCOL_H=${repo}/firmware/include/pinarray/protocol.h"
+           "PINARRAY_DBC_ALL_NODES=${PINARRAY_DBC_ALL_NODES}")
 
 # One ctest per pytest file, so a failure names its concern.
-foreach(t dbc_golden codec_golden layout_hash)
+foreach(t dbc_golden codec_golden layout_hash candump)
   add_test(NAME python_${t}
     COMMAND ${PINARRAY_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.py
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,5 +1,8 @@
 """Every golden frame decodes with cantools + docs/pinarray.dbc to the C decoder's fields."""
-import pytest  # pytest.raises
+import os  # os.environ
+
+import cantools  # cantools.database.load_file
+import pytest  # pytest.raises, pytest.skip
 
 import pinarray_proto  # dbc_frame_id
 from conftest import accepted
@@ -60,3 +63,17 @@ def test_other_nodes_decode_through_the_masked_id(dbc, layout):
     msg = dbc.get_message_by_frame_id(pinarray_proto.dbc_frame_id(enc.id))  # ... so mask
     assert msg.decode(enc.data)["POSITION"] == 0.5
     assert msg.decode(enc.data)["SEQ"] == 9
+
+
+def test_all_nodes_dbc_decodes_every_frame_by_its_exact_id(dbc, layout, golden):
+    path = os.environ.get("PINARRAY_DBC_ALL_NODES")
+    if not path:
+        pytest.skip("PINARRAY_DBC_ALL_NODES not set (ctest sets it to the build's copy)")
+    full = cantools.database.load_file(path)
+    for v in accepted(golden):
+        msg = full.get_message_by_frame_id(v["id"])  # no masking: one message per node
+        base = dbc.get_message_by_frame_id(pinarray_proto.dbc_frame_id(v["id"]))
+        node = v["id"] & 0x7F
+        assert msg.name == (base.name if msg.frame_id == base.frame_id else "%s_N%d" % (base.name, node))
+        data = bytes(v["data"][:v["dlc"]])
+        assert msg.decode(data, decode_choices=False) == base.decode(data, decode_choices=False), v["name"]

@@ -22,6 +22,7 @@ set(PINARRAY_LAYOUT_JSON ${repo}/python/pinarray_proto/layout.json)
 set(PINARRAY_GOLDEN_JSON ${repo}/tests/golden/vectors.json
     CACHE INTERNAL "golden frame vectors (committed)")
 set(gen_dir ${CMAKE_CURRENT_BINARY_DIR}/generated)
+set(PINARRAY_DBC_ALL_NODES ${gen_dir}/pinarray-all-nodes.dbc CACHE INTERNAL "DBC with every node id (built)")
 
 # Rewrite the committed files from the header (then review and commit the diff).
 add_custom_target(regen-protocol
