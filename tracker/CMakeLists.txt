@@ -28,10 +28,10 @@ target_link_libraries(pinarray_tracker PUBLIC pinarray::core pinarray_lcmtypes $
 target_compile_options(pinarray_tracker PRIVATE ${PINARRAY_WARNINGS})
 add_library(pinarray::tracker ALIAS pinarray_tracker)
 
-#add_executable(pinarray-tracker apps/pinarray_tracker.cpp)
-#target_link_libraries(pinarray-tracker PRIVATE pinarray_tracker CLI11::CLI11)
-#target_compile_options(pinarray-tracker PRIVATE ${PINARRAY_WARNINGS})
-#install(TARGETS pinarray-tracker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+add_executable(pinarray-tracker apps/pinarray_tracker.cpp)
+target_link_libraries(pinarray-tracker PRIVATE pinarray_tracker CLI11::CLI11)
+target_compile_options(pinarray-tracker PRIVATE ${PINARRAY_WARNINGS})
+install(TARGETS pinarray-tracker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 add_executable(bench_tracker bench/bench_tracker.cpp)
 target_link_libraries(bench_tracker PRIVATE pinarray_tracker benchmark::benchmark)
