@@ -11,12 +11,17 @@
 #include <util/atomic.h>   /* ATOMIC_BLOCK */
 #include "board.h"         /* PA_ENC_* */
 
-volatile int32_t pa_enc_counter; /* extern linkage: the simavr harness reads it by symbol */
+/* The interrupt counts in 16 bits (two registers to save instead of four: the interrupt runs
+ * 14,000 times a second at full speed); pa_enc_count() extends that to 32 bits, which is exact
+ * as long as it is called at least every 32,767 counts (the 16 ms tick sees at most ~900). */
+volatile int32_t pa_enc_counter; /* extended count; the simavr harness reads it by symbol */
+static volatile uint16_t count16;
+static uint16_t count16_seen;
 static volatile uint8_t errors;
 static uint8_t prev;
 static uint8_t prev_lim = _BV(PA_LIM_LO_BIT); /* switch open (pin high) */
 static volatile uint8_t lo_hit;
-static volatile int32_t lo_hit_count;
+static volatile uint16_t lo_hit_count16;
 
 /* Index (prev << 2) | now, states as B:A; +1 for A leading B. 2 = invalid (both changed). */
 static const int8_t step[16] = {0, 1, -1, 2, -1, 0, 2, 1, 1, 2, 0, -1, 2, -1, 1, 0};
@@ -40,23 +45,27 @@ ISR(PCINT1_vect) {
   if (lim != prev_lim) {
     prev_lim = lim;
     if (!lim) { /* closed: low */
-      lo_hit_count = pa_enc_counter;
+      lo_hit_count16 = count16;
       lo_hit = 1;
     }
   }
   if (d == 2) {
     if (errors != 255u) ++errors;
   } else {
-    pa_enc_counter += d;
+    count16 = (uint16_t)(count16 + (uint16_t)(int16_t)d);
   }
 }
 
 int32_t pa_enc_count(void) {
-  int32_t c;
+  uint16_t c;
+  int32_t v;
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-    c = pa_enc_counter;
+    c = count16;
   }
-  return c;
+  v = pa_enc_counter + (int16_t)(uint16_t)(c - count16_seen);
+  count16_seen = c;
+  pa_enc_counter = v;
+  return v;
 }
 
 uint8_t pa_enc_errors(void) {
@@ -65,10 +74,14 @@ uint8_t pa_enc_errors(void) {
 
 uint8_t pa_enc_take_lo_hit(int32_t* count) {
   uint8_t hit;
+  uint16_t at;
+  int32_t now = pa_enc_count();
   ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
     hit = lo_hit;
-    *count = lo_hit_count;
+    at = lo_hit_count16;
     lo_hit = 0;
   }
+  /* The latched count is at most one tick old: the same 16-bit extension applies. */
+  *count = now - (int16_t)(uint16_t)(count16_seen - at);
   return hit;
 }

@@ -4,10 +4,10 @@
 
 #include <stdint.h> /* int32_t, uint8_t */
 
-extern volatile int32_t pa_enc_counter; /* use pa_enc_count() outside interrupts */
+extern volatile int32_t pa_enc_counter; /* as of the last pa_enc_count() */
 
 void pa_enc_init(void);
-/* Count (atomic read). Positive = up. */
+/* Count (atomic read). Positive = up. Call at least every 32,767 counts. */
 int32_t pa_enc_count(void);
 /* Transitions where both channels changed between two interrupts (a missed edge): saturating. */
 uint8_t pa_enc_errors(void);

@@ -1,15 +1,15 @@
 /* Nano module firmware: wires the MCP2515, encoder, DRV8871, timer and EEPROM to pa_module. */
 /*
- * Receive path (INT0, falling edge): re-enable interrupts (the encoder and the timer must not
- * wait) and drain both MCP2515 buffers through pa_module_rx() -> pa_core_handle() until INT is
- * high (mcp2515.c explains the bus sharing with the main loop). Control path (main loop, every 16
- * ms): snapshot under cli (pa_module_sync), PID and the rest in pa_module_tick(), then drive the
- * motor and send what it asked for.
+ * Receive path: the INT0 interrupt (mcp2515.c) only copies frames from the MCP2515 into a RAM
+ * ring, with interrupts enabled (the encoder and the timer must not wait). The main loop takes
+ * them from the ring and hands each to pa_module_rx() -> pa_core_handle() (decode, evaluate,
+ * accumulate), a batch at a time so the control tick still runs on a saturated bus. Control
+ * path (every 16 ms): snapshot (pa_module_sync), PID and the rest in pa_module_tick(), then
+ * drive the motor and send what it asked for.
  */
 #include <avr/interrupt.h> /* ISR, sei, cli */
 #include <avr/io.h>        /* ports, EICRA, EIMSK */
 #include <avr/boot.h>      /* boot_signature_byte_get: the chip's lot/wafer/position bytes */
-#include <util/atomic.h>   /* ATOMIC_BLOCK */
 #include "board.h"         /* pins */
 #include "can_setup.h"     /* pa_can_timing_for, pa_can_filters_for */
 #include "config.h"        /* pa_nano_cfg, pa_cfg_* */
@@ -25,19 +25,23 @@ pa_module g_mod;
 
 /* Where the simavr harness (tests/firmware/simavr) finds what it checks: it reads these
  * addresses by symbol instead of guessing the AVR struct layout. */
-__attribute__((used)) const void* const pa_probe[6] = {
+__attribute__((used)) const void* const pa_probe[7] = {
     &g_mod.core.acc,    &g_mod.core.rx_overflows,     &g_mod.core.rejects,
-    &g_mod.core.frames, (const void*)&pa_enc_counter, &g_mod.core.shown};
+    &g_mod.core.frames, (const void*)&pa_enc_counter, &g_mod.core.shown,
+    (const void*)&pa_mcp_rx_hwm};
 
-static void on_frame(const pa_frame* fr) {
-  (void)pa_module_rx(&g_mod, fr);
-  PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
-}
+/* Frames handled per main-loop pass before the switches and the tick get a look: a backlog
+ * (after a tick, or a burst of slow forms) drains without the loop's overhead per frame. */
+#define PA_RX_BATCH 8u
 
-ISR(INT0_vect) {
-  PORTC |= _BV(PA_TRACE_ISR_BIT);
-  pa_mcp_isr(); /* drains with interrupts enabled: the encoder never waits for it */
-  PORTC &= (uint8_t)~_BV(PA_TRACE_ISR_BIT);
+static void rx_frames(void) {
+  uint8_t n;
+  const pa_frame* fr;
+  for (n = 0; n < PA_RX_BATCH && (fr = pa_mcp_rx_peek()) != 0; ++n) {
+    (void)pa_module_rx(&g_mod, fr);
+    pa_mcp_rx_pop();
+    PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
+  }
 }
 
 /* A factory id for a blank EEPROM: FNV-1a over the signature row's serial bytes 0x0E..0x17
@@ -66,7 +70,7 @@ static void can_start(const pa_nano_cfg* cfg) {
     (void)pa_can_timing_for(16, 1000, &t);
   }
   pa_can_filters_for(cfg->node, &f);
-  while (pa_mcp_init(&t, &f, on_frame) != 0) {
+  while (pa_mcp_init(&t, &f) != 0) {
     /* No controller answering: keep the motor off and retry; nothing works without CAN. */
   }
 }
@@ -98,6 +102,7 @@ int main(void) {
   sei();
 
   for (;;) {
+    rx_frames();
     in.lim_lo = lim_lo();
     in.lim_hi = lim_hi();
     pa_motor_guard(in.lim_lo, in.lim_hi);
@@ -111,9 +116,7 @@ int main(void) {
     }
     in.enc = pa_enc_count();
     in.lo_hit = pa_enc_take_lo_hit(&in.lo_hit_enc);
-    ATOMIC_BLOCK(ATOMIC_FORCEON) {
-      pa_module_sync(&g_mod);
-    }
+    pa_module_sync(&g_mod); /* the receive side runs in this loop too: nothing to lock */
     pa_module_tick(&g_mod, &in, &out);
     pa_motor_set(out.pwm, out.brake);
     if (out.refilter) {

@@ -5,7 +5,26 @@
 #include <util/delay.h>    /* _delay_us: oscillator start-up after RESET */
 #include "spi.h"           /* pa_spi_xfer, pa_spi_select, pa_spi_deselect */
 
+#include <stddef.h>        /* offsetof: the ring slot overlays pa_frame */
+#include "board.h"         /* PA_TRACE_ISR_BIT */
+
 /*
+ * Receive path. The MCP2515 has two receive buffers and a saturated 1 Mbit/s bus delivers an
+ * 8-byte frame every 1776-2160 cycles, so the INT0 interrupt does nothing but copy frames out
+ * of the chip into a RAM ring (about 300 cycles a frame); the main loop decodes, evaluates and
+ * accumulates from the ring. A burst of slow frames or the 16 ms control tick then costs ring
+ * slots, not lost frames; only a sustained average above the frame time can overflow.
+ *
+ * Per frame the interrupt issues READ STATUS (2 bytes) and READ RX BUFFER (0x90/0x94, 14 bytes;
+ * raising CS clears RXnIF, so no BIT MODIFY), then samples the INT pin: high means both
+ * buffers are empty and the drain is over without a second READ STATUS. The status cannot be
+ * skipped: the acceptance filters send terms and e-stops to RXB0 but this module's control,
+ * setpoint and config frames straight to RXB1, so INT low does not say which buffer is full.
+ * RXB0 is read first: a frame rolled over into RXB1 is younger than the one in RXB0.
+ *
+ * The drain starts a round only with room for two frames in the ring; with less it leaves
+ * them in the chip (rx_stalled) and pa_mcp_rx_pop() restarts it when a slot frees up.
+ *
  * Sharing the SPI bus between the receive interrupt and the main loop. The interrupt must not
  * block the encoder, so it re-enables interrupts while it drains; INT0 stays enabled (edge
  * triggered) and a nested INT0 returns at once while rx_busy is set. The main loop sets
@@ -13,26 +32,126 @@
  * caught up later anyway), then serves whatever arrived meanwhile. INT is the chip's "frame
  * waiting" level, so checking it with interrupts off before giving up the bus loses nothing.
  */
-static volatile uint8_t rx_busy;
-static pa_mcp_rx_fn rx_handler;
+#define INT_HIGH() (PIND & _BV(PD2))
+#define RING_MASK (PA_MCP_RING - 1u)
 
-static void drain(void);
+typedef char rx_slot_layout[(offsetof(pa_frame, dlc) == PA_MCP_SLOT_DLC &&
+                             offsetof(pa_frame, data) == PA_MCP_SLOT_DLC + 1u &&
+                             sizeof(pa_frame) <= PA_MCP_SLOT_SIDH && sizeof(pa_mcp_slot) == 16u)
+                                ? 1
+                                : -1];
+#define SLOT_DLC PA_MCP_SLOT_DLC
+#define SLOT_SIDH PA_MCP_SLOT_SIDH
+#define SLOT_SIDL PA_MCP_SLOT_SIDL
+#define ring pa_mcp_ring
+#define rx_head pa_mcp_rx_head
+#define rx_tail pa_mcp_rx_tail
+#define rx_stalled pa_mcp_rx_stalled
+
+pa_mcp_slot pa_mcp_ring[PA_MCP_RING];
+volatile uint8_t pa_mcp_rx_head;
+volatile uint8_t pa_mcp_rx_tail;
+volatile uint8_t pa_mcp_rx_stalled;
+static volatile uint8_t rx_busy;
+volatile uint8_t pa_mcp_rx_hwm;
+
+#define BARRIER() __asm__ volatile("" ::: "memory") /* slot bytes before/after the index */
+
+static inline __attribute__((always_inline)) void spi_wait(void) {
+  while (!(SPSR & _BV(SPIF))) {
+  }
+}
+/* Unrolled SPI steps: the next byte starts the moment the last one is in (SPIF, then SPDR). */
+#define SPI_KEEP(dst)  \
+  do {                 \
+    uint8_t v_;        \
+    spi_wait();        \
+    v_ = SPDR;         \
+    SPDR = 0;          \
+    (dst) = v_;        \
+  } while (0)
+#define SPI_SKIP() \
+  do {             \
+    spi_wait();    \
+    SPDR = 0;      \
+  } while (0)
+
+/* READ RX BUFFER from SIDH (0x90 RXB0, 0x94 RXB1): SIDH, SIDL, EID8, EID0, DLC, D0..D7. All
+ * eight data bytes are read whatever the DLC: fixed straight-line code, and 8 is what every
+ * term frame carries. Raising CS clears the buffer's RXnIF. */
+static inline __attribute__((always_inline)) void read_rx(uint8_t instr, uint8_t* p) {
+  pa_spi_select();
+  SPDR = instr;
+  SPI_SKIP();
+  SPI_KEEP(p[SLOT_SIDH]);
+  SPI_KEEP(p[SLOT_SIDL]);
+  SPI_SKIP(); /* EID8 */
+  SPI_SKIP(); /* EID0 */
+  SPI_KEEP(p[SLOT_DLC]);
+  SPI_KEEP(p[3]);
+  SPI_KEEP(p[4]);
+  SPI_KEEP(p[5]);
+  SPI_KEEP(p[6]);
+  SPI_KEEP(p[7]);
+  SPI_KEEP(p[8]);
+  SPI_KEEP(p[9]);
+  spi_wait();
+  p[10] = SPDR;
+  pa_spi_deselect();
+}
+
+static inline __attribute__((always_inline)) uint8_t read_status(void) {
+  pa_spi_select();
+  SPDR = MCP_READ_STATUS;
+  SPI_SKIP();
+  spi_wait();
+  pa_spi_deselect();
+  return SPDR;
+}
+
+/* Copy frames from the chip until INT is high or the ring lacks room for two. */
+static inline __attribute__((always_inline)) void drain(void) {
+  uint8_t h = rx_head;
+  while (!INT_HIGH()) {
+    uint8_t fill = (uint8_t)(h - rx_tail), st;
+    if (fill > PA_MCP_RING - 2u) {
+      rx_stalled = 1;
+      break;
+    }
+    st = read_status();
+    if (st & MCP_RX0IF) {
+      read_rx(MCP_READ_RXB0, ring[h & RING_MASK].b);
+      BARRIER();
+      rx_head = ++h;
+    }
+    if (st & MCP_RX1IF) {
+      read_rx(MCP_READ_RXB1, ring[h & RING_MASK].b);
+      BARRIER();
+      rx_head = ++h;
+    }
+    fill = (uint8_t)(h - rx_tail);
+    if (fill > pa_mcp_rx_hwm) pa_mcp_rx_hwm = fill;
+    if (!(st & (MCP_RX0IF | MCP_RX1IF))) break; /* INT rose after the pin was sampled */
+  }
+}
 
 /* Called with interrupts off and rx_busy clear; returns with interrupts off. */
-static void rx_service(void) {
+static inline __attribute__((always_inline)) void rx_service(void) {
   rx_busy = 1;
+  rx_stalled = 0;
   for (;;) {
-    sei();
+    sei(); /* the encoder and the tick never wait for the SPI transfers */
     drain();
     cli();
-    if (PIND & _BV(PD2)) break; /* INT high: nothing waiting */
+    if (INT_HIGH() || rx_stalled) break; /* a frame landed after the last check: go on */
   }
   rx_busy = 0;
 }
 
-void pa_mcp_isr(void) {
-  if (rx_busy) return; /* the drain in progress will find the frame */
-  rx_service();
+ISR(INT0_vect) {
+  PORTC |= _BV(PA_TRACE_ISR_BIT);
+  if (!rx_busy) rx_service(); /* busy: the drain in progress (or the main loop) serves it */
+  PORTC &= (uint8_t)~_BV(PA_TRACE_ISR_BIT);
 }
 
 static void lock(void) {
@@ -42,13 +161,17 @@ static void lock(void) {
 static void unlock(void) {
   cli();
   rx_busy = 0;
-  if (!(PIND & _BV(PD2))) rx_service();
+  if (!INT_HIGH()) rx_service();
   sei();
 }
 
 void pa_mcp_poll(void) {
   lock();
   unlock();
+}
+
+void pa_mcp_rx_restart(void) {
+  pa_mcp_poll();
 }
 
 uint8_t pa_mcp_read(uint8_t reg) {
@@ -76,15 +199,6 @@ void pa_mcp_modify(uint8_t reg, uint8_t mask, uint8_t v) {
   pa_spi_xfer(mask);
   pa_spi_xfer(v);
   pa_spi_deselect();
-}
-
-static uint8_t read_status(void) {
-  uint8_t v;
-  pa_spi_select();
-  pa_spi_xfer(MCP_READ_STATUS);
-  v = pa_spi_xfer(0);
-  pa_spi_deselect();
-  return v;
 }
 
 /* Standard-identifier register pair (SIDH, SIDL) at reg: the filter/mask layout. */
@@ -117,8 +231,9 @@ static void write_filters(const pa_can_filters* f) {
   for (i = 0; i < 6u; ++i) write_sid(filt_reg[i], f->filt[i]);
 }
 
-int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f, pa_mcp_rx_fn on_frame) {
-  rx_handler = on_frame;
+int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f) {
+  rx_head = rx_tail = 0;
+  rx_stalled = 0;
   pa_spi_select();
   pa_spi_xfer(MCP_RESET);
   pa_spi_deselect();
@@ -148,44 +263,6 @@ int pa_mcp_set_filters(const pa_can_filters* f) {
   }
   unlock();
   return r;
-}
-
-/* READ RX BUFFER (instruction 0x90/0x94): 13 bytes from SIDH; raising CS clears RXnIF. */
-static uint8_t read_rx(uint8_t instr, pa_frame* fr) {
-  uint8_t sidh, sidl, n, i;
-  pa_spi_select();
-  pa_spi_xfer(instr);
-  sidh = pa_spi_xfer(0);
-  sidl = pa_spi_xfer(0);
-  pa_spi_xfer(0); /* EID8 */
-  pa_spi_xfer(0); /* EID0 */
-  n = (uint8_t)(pa_spi_xfer(0) & 0x0Fu);
-  fr->dlc = n;
-  if (n > 8u) n = 8u;
-  for (i = 0; i < n; ++i) fr->data[i] = pa_spi_xfer(0);
-  for (; i < 8u; ++i) fr->data[i] = 0;
-  pa_spi_deselect();
-  fr->id = (uint16_t)(((uint16_t)sidh << 3) | (sidl >> 5));
-  /* SIDL bit 4 (SRR): standard remote frame; bit 3 (IDE): extended. Neither is in the layout. */
-  return (uint8_t)((sidl & 0x18u) == 0u);
-}
-
-/* Arrival order: a frame only goes to RXB1 while RXB0 is full, so whatever RXB1 holds after
- * RXB0 was read is older than anything RXB0 receives next: read RXB0, then RXB1, repeat. */
-static void drain(void) {
-  pa_frame fr;
-  pa_mcp_rx_fn on_frame = rx_handler;
-  for (;;) {
-    uint8_t st = read_status();
-    if (!(st & (MCP_RX0IF | MCP_RX1IF))) return;
-    if (st & MCP_RX0IF) {
-      if (read_rx(MCP_READ_RXB0, &fr)) on_frame(&fr);
-      st = read_status();
-    }
-    if (st & MCP_RX1IF) {
-      if (read_rx(MCP_READ_RXB1, &fr)) on_frame(&fr);
-    }
-  }
 }
 
 int pa_mcp_send(const pa_frame* fr) {

@@ -46,13 +46,61 @@
 #define MCP_EFLG_RX1OVR 0x80u
 #define MCP_RXB0_BUKT 0x04u
 
-typedef void (*pa_mcp_rx_fn)(const pa_frame* fr);
+/* Receive ring between the INT0 interrupt (producer, mcp2515.c) and the main loop (consumer,
+ * the inline functions below: they run once per frame on a saturated bus, so no calls). */
+#define PA_MCP_RING 16u /* slots, a power of two: 16 x 16 B of RAM, 28 ms of a full bus */
 
-/* Reset, bit timing, filters, RXB0 rollover, RX interrupts, normal mode; received frames go
- * to on_frame. 0 or -1 (no chip answering, or it would not change mode). */
-int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f, pa_mcp_rx_fn on_frame);
-/* Body of the INT0 interrupt (falling edge of the MCP2515's INT). */
-void pa_mcp_isr(void);
+/* A slot is a pa_frame the drain fills in place: DLC and data land where pa_frame keeps them,
+ * SIDH/SIDL after it; pa_mcp_rx_peek() turns those into the id. No copy on either side. */
+typedef union pa_mcp_slot {
+  pa_frame fr;
+  uint8_t b[16];
+} pa_mcp_slot;
+#define PA_MCP_SLOT_DLC 2u
+#define PA_MCP_SLOT_SIDH 11u
+#define PA_MCP_SLOT_SIDL 12u
+
+extern pa_mcp_slot pa_mcp_ring[PA_MCP_RING];
+extern volatile uint8_t pa_mcp_rx_head;    /* next slot the drain fills (interrupt only) */
+extern volatile uint8_t pa_mcp_rx_tail;    /* next slot the main loop takes (main loop only) */
+extern volatile uint8_t pa_mcp_rx_stalled; /* the drain stopped on a full ring */
+extern volatile uint8_t pa_mcp_rx_hwm;     /* deepest ring fill seen (frames) */
+void pa_mcp_rx_restart(void);              /* drain again after a stall (main loop) */
+
+/* Reset, bit timing, filters, RXB0 rollover, RX interrupts, normal mode. 0 or -1 (no chip
+ * answering, or it would not change mode). */
+int pa_mcp_init(const pa_can_timing* t, const pa_can_filters* f);
+
+/* Release the oldest slot; restarts a drain that the full ring had stopped. */
+static inline void pa_mcp_rx_pop(void) {
+  __asm__ volatile("" ::: "memory"); /* done with the slot before it is given back */
+  pa_mcp_rx_tail = (uint8_t)(pa_mcp_rx_tail + 1u);
+  if (pa_mcp_rx_stalled) pa_mcp_rx_restart(); /* INT stayed low without an edge */
+}
+
+/* The oldest received frame, or 0 if the ring is empty. It stays valid in place (no copy)
+ * until pa_mcp_rx_pop(). Remote and extended frames are dropped here. */
+static inline const pa_frame* pa_mcp_rx_peek(void) {
+  for (;;) {
+    uint8_t t = pa_mcp_rx_tail, sidl;
+    pa_mcp_slot* s;
+    if (t == pa_mcp_rx_head) return 0;
+    __asm__ volatile("" ::: "memory"); /* the slot is read after the index that publishes it */
+    s = &pa_mcp_ring[t & (PA_MCP_RING - 1u)];
+    sidl = s->b[PA_MCP_SLOT_SIDL];
+    /* SIDL bit 4 (SRR): standard remote frame; bit 3 (IDE): extended. Neither is in the
+     * layout; the acceptance filters pass standard frames only, this is the second line. */
+    if (!(sidl & 0x18u)) {
+      uint8_t n = (uint8_t)(s->b[PA_MCP_SLOT_DLC] & 0x0Fu), i;
+      s->fr.id = (uint16_t)(((uint16_t)s->b[PA_MCP_SLOT_SIDH] << 3) | (uint8_t)(sidl >> 5));
+      s->fr.dlc = n; /* > 8 stays, so pa_decode rejects it as the chip reported it */
+      for (i = n; i < 8u; ++i) s->fr.data[i] = 0; /* bytes past the DLC are not the frame's */
+      return &s->fr;
+    }
+    pa_mcp_rx_pop();
+  }
+}
+
 /* From the main loop: serve frames whose edge was swallowed while the bus was locked. */
 void pa_mcp_poll(void);
 /* Reprogram the filters (node id changed): config mode, filters, normal mode. */

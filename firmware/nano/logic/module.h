@@ -1,11 +1,12 @@
 /* The Nano module's logic around pa_core: homing, limits, timeout, PID, feedback, heartbeat. */
 /*
  * Hardware-free C99 (compiled unchanged for the host tests and the ATmega328P). Two sides:
- *  - the receive side, pa_module_rx(), runs in the MCP2515 interrupt: it hands each frame to the
- *    shared pa_core_handle() (decode, evaluate, accumulate) and records the requested actions;
- *  - the control side, pa_module_tick(), runs every 16 ms in the main loop on a snapshot taken
- *    by pa_module_sync(), which the firmware calls with interrupts disabled (a few dozen cycles),
- *    so the long control computation never blocks reception.
+ *  - the receive side, pa_module_rx(), hands each frame to the shared pa_core_handle()
+ *    (decode, evaluate, accumulate) and records the requested actions; the Nano firmware calls
+ *    it from its main loop for the frames its receive interrupt queued in a RAM ring;
+ *  - the control side, pa_module_tick(), runs every 16 ms on a snapshot taken by
+ *    pa_module_sync() (called with reception blocked if the receive side runs in an interrupt),
+ *    so a long control computation only delays frames in the ring, it never loses them.
  * The control side never writes pa_core, except rx_overflows, which only the driver sets.
  */
 #ifndef PA_NANO_MODULE_H
@@ -59,7 +60,7 @@ typedef struct pa_module_snap {
 } pa_module_snap;
 
 typedef struct pa_module {
-  pa_core core;             /* receive side (interrupt) */
+  pa_core core;             /* receive side */
   volatile uint8_t pending; /* PA_ACT_* accumulated by pa_module_rx */
   pa_module_snap snap;      /* control side from here on */
   pa_nano_cfg cfg;

@@ -1,6 +1,7 @@
 /* simavr harness core: load the .elf, step it, deliver frames, drive pins, time functions. */
 #include "harness.h"           /* harness, h_* */
-#include <stdio.h>             /* fprintf */
+#include <stdio.h>             /* fprintf, printf */
+#include <stdlib.h>            /* getenv */
 #include <string.h>            /* strcmp, memset */
 #include <simavr/avr_eeprom.h> /* AVR_IOCTL_EEPROM_SET */
 #include <simavr/avr_extint.h> /* avr_extint_set_strict_lvl_trig */
@@ -184,7 +185,10 @@ static void events(harness* h) {
     const pa_frame* f = &h->q[h->qi];
     int was_low = h->mcp.int_level == 0;
     int r = mcp_sim_receive(&h->mcp, f->id, f->dlc, f->data);
-    (void)r;
+    if (r < 0 && getenv("PA_SIM_DEBUG"))
+      printf("  overflow: frame %d at cycle %llu, pc 0x%x, ring hwm %u\n", h->qi,
+             (unsigned long long)avr->cycle, avr->pc * 1u, h_rx_hwm(h));
+    h->rx_result[h->qi] = (int8_t)r;
     h->int_at[h->qi] = was_low ? avr->cycle : h->mcp.last_int_fall;
     ++h->qi;
   }
@@ -280,6 +284,9 @@ uint8_t h_rejects(const harness* h) {
 }
 int32_t h_fw_enc(const harness* h) {
   return (int32_t)rd32(h, probe_ptr(h, 4));
+}
+uint8_t h_rx_hwm(const harness* h) {
+  return h->avr->data[probe_ptr(h, 6)];
 }
 
 double h_duty(const harness* h, int* brake) {

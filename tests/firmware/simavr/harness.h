@@ -9,6 +9,10 @@
 #include "motor_model.h"       /* pa_motor_model */
 #include "pinarray/protocol.h" /* pa_frame */
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define H_MAX_FRAMES 12000
 #define H_MAX_FN 4
 
@@ -30,6 +34,7 @@ typedef struct harness {
   uint64_t at[H_MAX_FRAMES];
   int qn, qi;
   uint64_t int_at[H_MAX_FRAMES];  /* when each delivered frame asserted/was pending on INT */
+  int8_t rx_result[H_MAX_FRAMES]; /* mcp_sim_receive: 1 stored, 0 filtered, -1 overflow */
   uint64_t done_at[H_MAX_FRAMES]; /* trace pin: frame accumulated */
   int ndone;
   /* Motor model (closed loop) or a constant-speed encoder. */
@@ -61,6 +66,8 @@ int32_t h_acc(const harness* h);
 uint8_t h_rx_overflows(const harness* h);
 uint8_t h_rejects(const harness* h);
 int32_t h_fw_enc(const harness* h);
+/* Deepest fill of the firmware's receive ring (frames). */
+uint8_t h_rx_hwm(const harness* h);
 /* Motor command the firmware drives: duty -1..1, *brake when both inputs are high. */
 double h_duty(const harness* h, int* brake);
 void h_set_limits(harness* h, int lo, int hi);
@@ -71,4 +78,7 @@ int h_track(harness* h, const char* fn_name);
 /* Deepest stack use so far (stack painting), bytes. */
 int h_stack_used(const harness* h);
 
+#ifdef __cplusplus
+}
+#endif
 #endif /* PA_HARNESS_H */
