@@ -25,10 +25,13 @@ pa_module g_mod;
 
 /* Where the simavr harness (tests/firmware/simavr) finds what it checks: it reads these
  * addresses by symbol instead of guessing the AVR struct layout. */
-__attribute__((used)) const void* const pa_probe[7] = {
-    &g_mod.core.acc,    &g_mod.core.rx_overflows,     &g_mod.core.rejects,
-    &g_mod.core.frames, (const void*)&pa_enc_counter, &g_mod.core.shown,
-    (const void*)&pa_mcp_rx_hwm};
+__attribute__((used)) const void* const pa_probe[7] = {&g_mod.core.acc,
+                                                       &g_mod.core.rx_overflows,
+                                                       &g_mod.core.rejects,
+                                                       &g_mod.core.frames,
+                                                       (const void*)&pa_enc_counter,
+                                                       &g_mod.core.shown,
+                                                       (const void*)&pa_mcp_rx_hwm};
 
 /* Frames handled per main-loop pass before the switches and the tick get a look: a backlog
  * (after a tick, or a burst of slow forms) drains without the loop's overhead per frame. */

@@ -5,8 +5,8 @@
 #include <util/delay.h>    /* _delay_us: oscillator start-up after RESET */
 #include "spi.h"           /* pa_spi_xfer, pa_spi_select, pa_spi_deselect */
 
-#include <stddef.h>        /* offsetof: the ring slot overlays pa_frame */
-#include "board.h"         /* PA_TRACE_ISR_BIT */
+#include <stddef.h> /* offsetof: the ring slot overlays pa_frame */
+#include "board.h"  /* PA_TRACE_ISR_BIT */
 
 /*
  * Receive path. The MCP2515 has two receive buffers and a saturated 1 Mbit/s bus delivers an
@@ -62,13 +62,13 @@ static inline __attribute__((always_inline)) void spi_wait(void) {
   }
 }
 /* Unrolled SPI steps: the next byte starts the moment the last one is in (SPIF, then SPDR). */
-#define SPI_KEEP(dst)  \
-  do {                 \
-    uint8_t v_;        \
-    spi_wait();        \
-    v_ = SPDR;         \
-    SPDR = 0;          \
-    (dst) = v_;        \
+#define SPI_KEEP(dst) \
+  do {                \
+    uint8_t v_;       \
+    spi_wait();       \
+    v_ = SPDR;        \
+    SPDR = 0;         \
+    (dst) = v_;       \
   } while (0)
 #define SPI_SKIP() \
   do {             \

@@ -2,13 +2,13 @@
 // For each evaluation point: CFG_GEOMETRY (node 1 at x, y of cols x rows), CLEAR, the term
 // frame, all over the simulated MCP2515; then the firmware's accumulator must equal the
 // vector's hu exactly (the same check test_nano_logic makes on the host build).
-#include <cstdio>              // std::printf
-#include <cstring>             // std::memset
-#include <fstream>             // std::ifstream
-#include <nlohmann/json.hpp>   // nlohmann::json: the golden vectors
-#include "config.h"            // pa_nano_cfg, pa_cfg_pack
-#include "harness.h"           // harness, h_*
-#include "pinarray/protocol.h" // pa_msg, pa_encode, PA_LAYOUT_HASH
+#include <cstdio>               // std::printf
+#include <cstring>              // std::memset
+#include <fstream>              // std::ifstream
+#include <nlohmann/json.hpp>    // nlohmann::json: the golden vectors
+#include "config.h"             // pa_nano_cfg, pa_cfg_pack
+#include "harness.h"            // harness, h_*
+#include "pinarray/protocol.h"  // pa_msg, pa_encode, PA_LAYOUT_HASH
 
 namespace {
 
@@ -85,8 +85,10 @@ int main(int argc, char** argv) {
     std::printf("FAIL: only %d evaluation points in %s\n", checked, argv[2]);
     ++failed;
   }
-  std::printf("golden: %d term frames at %d points through the AVR firmware, %u rejects, "
-              "%d mismatches\n", frames, checked, h_rejects(&H), failed);
+  std::printf(
+      "golden: %d term frames at %d points through the AVR firmware, %u rejects, "
+      "%d mismatches\n",
+      frames, checked, h_rejects(&H), failed);
   if (h_rejects(&H) != 0) ++failed;
   std::printf("golden: %s\n", failed ? "FAILED" : "passed");
   return failed ? 1 : 0;

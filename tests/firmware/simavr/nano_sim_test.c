@@ -288,9 +288,9 @@ static int form_frames(pa_frame* out) {
 static const struct {
   const char* form;
   unsigned eval, decode, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {
-    {"T_DCT1D", 257, 404, 1490},   {"T_DCT2D", 475, 387, 1697}, {"T_GABOR1D", 786, 390, 2007},
-    {"T_GABOR2D", 610, 466, 1944}, {"T_RBF", 546, 604, 2013},   {"T_WAVE", 464, 489, 1797}};
+} measured[6] = {{"T_DCT1D", 257, 404, 1490},   {"T_DCT2D", 475, 387, 1697},
+                 {"T_GABOR1D", 786, 390, 2007}, {"T_GABOR2D", 610, 466, 1944},
+                 {"T_RBF", 546, 604, 2013},     {"T_WAVE", 464, 489, 1797}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -368,8 +368,10 @@ static void prof_step(harness* h, uint32_t pc, uint64_t cycles) {
   if (prof_fn >= 0 && !h->fn[prof_fn].active) return;
   while (lo < hi) { /* last symbol at or below pc */
     int mid = (lo + hi + 1) / 2;
-    if (prof_addr[mid] <= pc) lo = mid;
-    else hi = mid - 1;
+    if (prof_addr[mid] <= pc)
+      lo = mid;
+    else
+      hi = mid - 1;
   }
   prof_cycles[lo] += cycles;
 }
@@ -415,12 +417,18 @@ static void prof_print(double min_share) {
 /* The amplitude field of a term kind (index into pa_msg.f). */
 static int amp_field(uint8_t kind) {
   switch (kind) {
-    case PA_K_T_DCT1D: return PA_T_DCT1D_A;
-    case PA_K_T_DCT2D: return PA_T_DCT2D_A;
-    case PA_K_T_GABOR1D: return PA_T_GABOR1D_A;
-    case PA_K_T_GABOR2D: return PA_T_GABOR2D_A;
-    case PA_K_T_RBF: return PA_T_RBF_A;
-    default: return PA_T_WAVE_A;
+    case PA_K_T_DCT1D:
+      return PA_T_DCT1D_A;
+    case PA_K_T_DCT2D:
+      return PA_T_DCT2D_A;
+    case PA_K_T_GABOR1D:
+      return PA_T_GABOR1D_A;
+    case PA_K_T_GABOR2D:
+      return PA_T_GABOR2D_A;
+    case PA_K_T_RBF:
+      return PA_T_RBF_A;
+    default:
+      return PA_T_WAVE_A;
   }
 }
 
@@ -560,8 +568,8 @@ static void test_stream(int nframes, double enc_rev_s, const char* mix, int guar
     CHECK(h->mcp.overflows == 0, "%u RX overflows (goal 0)", h->mcp.overflows);
   } else {
     printf("regression guard (not the goal of 0): overflows %u <= %d\n", h->mcp.overflows, guard);
-    CHECK((int)h->mcp.overflows <= guard, "%u RX overflows > regression guard %d",
-          h->mcp.overflows, guard);
+    CHECK((int)h->mcp.overflows <= guard, "%u RX overflows > regression guard %d", h->mcp.overflows,
+          guard);
   }
   /* The firmware sees EFLG's two overflow flags once per 16 ms tick: a lower bound. */
   CHECK((h_rx_overflows(h) == 0) == (h->mcp.overflows == 0),
@@ -600,7 +608,8 @@ static void test_profile(void) {
     for (k = 0; k < prof_n; ++k) total += prof_cycles[k];
     printf("%s: pa_core_handle %llu cycles:", pa_kind_name(m.kind), (unsigned long long)total);
     for (k = 0; k < prof_n; ++k) {
-      if (prof_cycles[k] >= 20) printf(" %s %llu", prof_name[k], (unsigned long long)prof_cycles[k]);
+      if (prof_cycles[k] >= 20)
+        printf(" %s %llu", prof_name[k], (unsigned long long)prof_cycles[k]);
     }
     printf("\n");
   }
@@ -610,7 +619,8 @@ static void test_profile(void) {
 int main(int argc, char** argv) {
   const char* what;
   if (argc < 3) {
-    fprintf(stderr, "usage: %s <firmware.elf> boot|control|cycles|profile|golden <vectors.json>|\n"
+    fprintf(stderr,
+            "usage: %s <firmware.elf> boot|control|cycles|profile|golden <vectors.json>|\n"
             "       stream [n] [rev/s] [cpr] [six|T_<form>|<frames file>] [overflow guard]\n",
             argv[0]);
     return 2;
