@@ -9,7 +9,7 @@ function(pinarray_vcan_test target)
   set_property(GLOBAL APPEND PROPERTY PINARRAY_VCAN_TESTS $<TARGET_FILE:${target}>)
 endfunction()
 
-foreach(sub protocol python daemon firmware planners sim tracker)
+foreach(sub protocol golden python daemon firmware planners sim tracker)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt AND NOT "tests/${sub}" IN_LIST PINARRAY_SKIP)
     add_subdirectory(${sub})
   endif()

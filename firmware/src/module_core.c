@@ -5,7 +5,7 @@
 #define PA_ACC_LIMIT ((int32_t)16 * (int32_t)PA_HU_PER_STROKE)
 
 static int32_t pa_sat_acc(int32_t a, int32_t b) {
-  int32_t s = a + b; /* |a|, |b| <= 2^20 + 2^18: no overflow */
+  int32_t s = a + b; /* |a| <= 2^20 (held), |b| < 2^20 (DCT2D at most 524256): no overflow */
   if (s > PA_ACC_LIMIT) return PA_ACC_LIMIT;
   if (s < -PA_ACC_LIMIT) return -PA_ACC_LIMIT;
   return s;

@@ -32,9 +32,9 @@ double bound(const pa_msg& t) {
       return w * (4.0 * std::fabs(t.f[PA_T_DCT2D_A]) * (2 * kLookup + ph) + 1.0) + 1.0;
     }
     case PA_K_T_GABOR1D:
-      return 4.0 * std::fabs(t.f[PA_T_GABOR1D_A]) * 4 * kLookup + 2.0;
+      return 4.0 * std::fabs(t.f[PA_T_GABOR1D_A]) * 2 * kLookup + 2.0;
     case PA_K_T_GABOR2D:
-      return 4.0 * std::fabs(t.f[PA_T_GABOR2D_A]) * 4 * kLookup + 2.0;
+      return 4.0 * std::fabs(t.f[PA_T_GABOR2D_A]) * 2 * kLookup + 2.0;
     case PA_K_T_RBF:
       return 4.0 * std::fabs(t.f[PA_T_RBF_A]) * 2 * kLookup + 1.0;
     case PA_K_T_WAVE:
