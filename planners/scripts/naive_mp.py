@@ -43,7 +43,7 @@ def _window_len(s):
 def dict1d(N, min_scale=0.5, hop=0.5, fold=2):
     """[(s, p, xi array)] of the 1-D dictionary."""
     out = []
-    smax = max(min_scale, N / 4.0)
+    smax = max(min_scale, min(N / 4.0, 64.0))
     scales = []
     s = min_scale
     while s <= smax * (1 + 1e-9):
@@ -89,7 +89,7 @@ def _axis(s, extent, hop, fold):
 def dict2d(R, C, min_scale=0.5, hop=0.5, fold=2):
     """[(s, px, py, kx array, ky array)] of the 2-D dictionary."""
     out = []
-    smax = max(min_scale, max(R, C) / 4.0)
+    smax = max(min_scale, min(max(R, C) / 4.0, 8.0))
     scales = []
     s = min_scale
     while s <= smax * (1 + 1e-9):

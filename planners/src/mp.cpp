@@ -89,7 +89,10 @@ struct Mp1D::Impl {
 
 void Mp1D::Impl::build() {
   std::vector<double> scales;
-  const double smax = dict.max_scale > 0 ? dict.max_scale : std::max(dict.min_scale, N / 4.0);
+  // Default widest scale: a quarter of the array, at most 64 modules; wider shapes are left to the
+  // pure cosines (every wider scale costs a full-length recomputation per atom).
+  const double smax =
+      dict.max_scale > 0 ? dict.max_scale : std::max(dict.min_scale, std::min(N / 4.0, 64.0));
   for (double s = dict.min_scale; s <= smax * (1 + 1e-9); s *= 2) scales.push_back(s);
   if (dict.cosines) scales.push_back(kInf);
   for (double s : scales) {

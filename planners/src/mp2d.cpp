@@ -91,8 +91,9 @@ struct Mp2D::Impl {
 
   void build() {
     std::vector<double> scales;
+    // Default widest scale: a quarter of the array, at most 8 modules (then the cosines).
     const double smax = dict.max_scale > 0 ? dict.max_scale
-                                           : std::max(dict.min_scale, std::max(rows, cols) / 4.0);
+                                           : std::max(dict.min_scale, std::min(std::max(rows, cols) / 4.0, 8.0));
     for (double s = dict.min_scale; s <= smax * (1 + 1e-9); s *= 2) scales.push_back(s);
     if (dict.cosines) scales.push_back(kInf);
     for (double s : scales) {
@@ -107,6 +108,14 @@ struct Mp2D::Impl {
       b.bestJ.assign(b.bestE.size(), 0);
       blocks.push_back(std::move(b));
     }
+  }
+
+  std::map<int, std::vector<cd>> tw;  // e^{-2 pi i k / L}, k < L, per transform length
+  const std::vector<cd>& twiddles(int L) {
+    auto& t = tw[L];
+    if (t.empty())
+      for (int k = 0; k < L; ++k) t.push_back(std::polar(1.0, -2 * kPi * k / L));
+    return t;
   }
 
   void window(Block& b, int ix, int iy) {
@@ -137,12 +146,14 @@ struct Mp2D::Impl {
     const int sx = ((x0 % Lfx) + Lfx) % Lfx, sy = ((y0 % Lfy) + Lfy) % Lfy;
     double best = 0;
     int bj = 0;
+    const std::vector<cd>& twx = twiddles(Lfx);
+    const std::vector<cd>& twy = twiddles(Lfy);
     for (int jy = 0; jy < Lfy; ++jy) {
-      const cd ry = std::polar(1.0, -2 * kPi * double((jy * sy) % Lfy) / Lfy);
+      const cd ry = twy[static_cast<size_t>((jy * sy) % Lfy)];
       const cd zy = Zy[static_cast<size_t>(jy)];  // Z[j] is already at frequency 2 j / Lf
       const cd* X = b.fft->out + jy * ncx;
       for (int jx = 0; jx < ncx; ++jx) {
-        const cd Q = std::polar(1.0, -2 * kPi * double((jx * sx) % Lfx) / Lfx) * ry * X[jx];
+        const cd Q = twx[static_cast<size_t>((jx * sx) % Lfx)] * ry * X[jx];
         const cd Z = Zx[static_cast<size_t>(jx)] * zy;
         const double e = pair_energy2(Q.real(), -Q.imag(), S0, Z);
         if (e > best) {

@@ -4,6 +4,7 @@ import json  # the tool's report
 import math  # inf
 import os  # PINARRAY_PLAN
 import subprocess  # run pinarray-plan
+import time  # waiting for LCM
 
 import numpy as np  # references
 import pytest  # parametrize
@@ -204,3 +205,48 @@ def test_plot_is_written(tmp_path):
     out = tmp_path / "fig5.png"
     run("--shape", "parabola", "--report", "none", "--plot", str(out))
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _lcm_url():
+    return "udpm://239.255.76.67:7667?ttl=0"  # multicast that stays on this machine
+
+
+def test_send_publishes_the_plan_over_lcm_and_bad_input_publishes_nothing():
+    import threading  # the subscriber loop
+
+    import lcm  # real LCM over UDP multicast (ttl=0)
+    from pinarray import plan_t
+
+    lc = lcm.LCM(_lcm_url())
+    got = []
+    lc.subscribe("PINARRAY_PLAN", lambda ch, data: got.append(plan_t.decode(data)))
+    stop = threading.Event()
+
+    def loop():
+        while not stop.is_set():
+            lc.handle_timeout(50)
+
+    th = threading.Thread(target=loop)
+    th.start()
+    try:
+        env = dict(os.environ, LCM_DEFAULT_URL=_lcm_url())
+        ok = subprocess.run([PLAN, "--shape", "parabola", "--method", "dct1d", "--terms", "7", "--send",
+                             "--plan-id", "77", "--report", "none"], env=env, capture_output=True, text=True)
+        assert ok.returncode == 0, ok.stderr
+        bad = subprocess.run([PLAN, "--shape", "parabola", "--method", "wobble", "--send", "--plan-id", "78"],
+                             env=env, capture_output=True, text=True)
+        assert bad.returncode != 0 and "unknown method" in bad.stderr
+        two = subprocess.run([PLAN, "--shape", "parabola", "--method", "mp,dct1d", "--send", "--plan-id", "79"],
+                             env=env, capture_output=True, text=True)
+        assert two.returncode != 0 and "exactly one" in two.stderr
+        t0 = time.time()
+        while not got and time.time() - t0 < 3:
+            time.sleep(0.05)
+        time.sleep(0.3)
+    finally:
+        stop.set()
+        th.join()
+    assert [p.plan_id for p in got] == [77]
+    p = got[0]
+    assert p.num_items == 7 and p.rows == 4 and p.cols == 4 and p.clear_first
+    assert all(it.kind == got[0].items[0].kind for it in p.items)

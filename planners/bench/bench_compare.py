@@ -1,0 +1,150 @@
+"""One benchmark session: the C++ planners (Google Benchmark) beside scipy.fft.dctn and a
+straightforward NumPy matching pursuit over the same dictionary, plus the messages-to-error
+table; writes docs/bench/planners.md.
+
+usage: bench_compare.py BUILD_DIR OUT.md [--quick]
+"""
+import json  # Google Benchmark output, reports
+import os  # paths
+import platform  # machine line
+import subprocess  # the C++ binaries
+import sys  # argv
+import time  # perf_counter
+import timeit  # scipy timing
+
+import numpy as np  # data
+import scipy  # version
+import scipy.fft  # dctn
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "scripts"))
+import naive_mp  # noqa: E402  the NumPy MP
+
+SHAPES = ["identity", "plane", "parabola", "checkers", "peak", "random"]
+METHODS = ["sequential", "dct1d", "dct2d", "mp", "mp2d", "omp", "rbf"]
+
+
+def cxx_bench(build, filt, min_time):
+    exe = os.path.join(build, "planners", "bench_planners")
+    out = subprocess.run([exe, f"--benchmark_filter={filt}", f"--benchmark_min_time={min_time}",
+                          "--benchmark_format=json"], capture_output=True, text=True, check=True)
+    res = {}
+    for b in json.loads(out.stdout)["benchmarks"]:
+        unit = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
+        res[b["name"]] = b["cpu_time"] * unit
+    return res
+
+
+def best_time(fn, min_total=0.2):
+    t = timeit.Timer(fn, timer=time.process_time)  # CPU time: the cores are shared
+    n, _ = t.autorange()
+    n = max(1, int(n * min_total / 0.2))
+    return min(t.repeat(repeat=3, number=n)) / n
+
+
+def rand_shape(r, c, seed=1):
+    z = np.random.default_rng(seed).random(r * c)
+    return (z - z.min()) / (z.max() - z.min()) - 0.5
+
+
+def naive_first_term(kind, side):
+    """CPU time of the NumPy MP's first term: dictionary + every atom's energy + the best one. The
+    NumPy MP recomputes everything for every term, so its next term costs the same."""
+    f = rand_shape(side, side)
+    t0 = time.process_time()
+    if kind == "mp":
+        D = naive_mp.dict1d(side * side)
+        naive_mp.best1d(f, D)
+    else:
+        D = naive_mp.dict2d(side, side)
+        naive_mp.best2d(f, side, side, D)
+    return time.process_time() - t0
+
+
+def messages_table(build, size):
+    exe = os.path.join(build, "planners", "pinarray-plan")
+    rows = []
+    for shape in SHAPES:
+        norm = "above" if shape == "peak" else "paper"
+        out = subprocess.run([exe, "--shape", shape, "--size", size, "--method", ",".join(METHODS),
+                              "--normalization", norm, "--report", "json"],
+                             capture_output=True, text=True, check=True)
+        rep = json.loads(out.stdout)
+        for m in METHODS:
+            r = rep["methods"][m]
+            c = lambda k: "-" if k < 0 else str(k)  # noqa: E731
+            rows.append((shape, norm, m, c(r["messages_to"]["0.2"]), c(r["messages_to_quantized"]["0.2"]),
+                         c(r["messages_to"]["0.05"]), c(r["messages_to_quantized"]["0.05"]),
+                         f'{r["errors_quantized"][-1]:.1e}', r["messages"]))
+    return rows
+
+
+def main():
+    build, out_md = sys.argv[1], sys.argv[2]
+    quick = "--quick" in sys.argv
+    mt = "0.05" if quick else "0.3"
+    cx = cxx_bench(build, "BM_Dct2d|BM_Mp1dFirstTerm|BM_Mp2dFirstTerm|BM_MpNextTerm<(false|true), false>|BM_MpNextTerm<false, true>", mt)
+    lines = []
+    P = lines.append
+    P("# Planner benchmarks")
+    P("")
+    P(f"One session: `{' '.join(['python', 'planners/bench/bench_compare.py'] + sys.argv[1:])}` "
+      f"({platform.machine()}, {os.cpu_count()} cores shared with other builds; numpy {np.__version__}, "
+      f"scipy {scipy.__version__}). C++ times are Google Benchmark CPU times (FFTW 3, measured plans for the DCT); "
+      "Python times are the best of 3 repeats (timeit) or one timed run for the slow NumPy MP.")
+    P("")
+    P("## dct2d vs scipy.fft.dctn (type 2, unnormalized), one transform")
+    P("")
+    P("| size | pinarray (FFTW REDFT10) | scipy.fft.dctn | ratio (ours / scipy) |")
+    P("|---|---|---|---|")
+    for n in (16, 64, 128, 256):
+        x = rand_shape(n, n).reshape(n, n)
+        ts = best_time(lambda: scipy.fft.dctn(x, type=2))
+        tc = cx[f"BM_Dct2d/{n}"]
+        P(f"| {n}x{n} | {tc*1e6:.2f} us | {ts*1e6:.2f} us | {tc/ts:.2f}x |")
+    P("")
+    P("## mp and mp2d vs a straightforward NumPy MP over the same dictionary (matching step only)")
+    P("")
+    P("First term: dictionary + all correlations + the best atom. Next term: match + subtract + the")
+    P("local update, averaged over a random shape's atoms (C++). All CPU times.")
+    P("")
+    P("| method | array | atoms | C++ first term | NumPy first term | speed-up | C++ next term | C++ terms/s | NumPy next term (= its first) | speed-up |")
+    P("|---|---|---|---|---|---|---|---|---|---|")
+    sizes = [4, 64] if quick else [4, 64, 128]
+    for kind in ("mp", "mp2d"):
+        for side in sizes:
+            nf = None if (kind == "mp2d" and side == 128) else naive_first_term(kind, side)
+            first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
+            nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
+            D = naive_mp.dict1d(side * side) if kind == "mp" else naive_mp.dict2d(side, side)
+            atoms = sum(len(d[2]) for d in D) if kind == "mp" else sum(len(d[3]) * len(d[4]) for d in D)
+            fmt = lambda t: "not run" if t is None else (f"{t:.2f} s" if t >= 1 else f"{t*1e3:.2f} ms" if t >= 1e-3 else f"{t*1e6:.0f} us")  # noqa: E731
+            sp = lambda a, b: "-" if b is None else f"{b/a:.0f}x"  # noqa: E731
+            P(f"| {kind} | {side}x{side} | {atoms} | {fmt(first)} | {fmt(nf)} | {sp(first, nf)} | {fmt(nxt)} | "
+              f"{1/nxt:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
+            print(lines[-1], flush=True)
+    P("")
+    p1 = cx.get("BM_MpNextTerm<false, true>/64")
+    if p1:
+        P(f"With the pursuit step (continuous refinement) mp at 64x64 takes {p1*1e3:.2f} ms per term "
+          f"({1/p1:.0f} terms/s).")
+        P("")
+    P("## Messages to reach 20 % and 5 % error (float64 / displayed)")
+    P("")
+    P("Default options (`pinarray-plan --shape S --size RxC --method ... --report json`), terms = number of")
+    P("modules; peak uses the 0..1-above-the-level normalization (`--normalization above`), all others the")
+    P("paper's. '-' = not reached within the plan.")
+    for size in ("4x4", "16x16"):
+        P("")
+        P(f"### {size}")
+        P("")
+        P("| shape | method | 20 % float | 20 % displayed | 5 % float | 5 % displayed | final displayed error | messages |")
+        P("|---|---|---|---|---|---|---|---|")
+        for r in messages_table(build, size):
+            P(f"| {r[0]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]} | {r[7]} | {r[8]} |")
+    with open(out_md, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
