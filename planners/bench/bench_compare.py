@@ -81,7 +81,7 @@ def messages_table(build, size):
 def main():
     build, out_md = sys.argv[1], sys.argv[2]
     quick = "--quick" in sys.argv
-    mt = "0.05" if quick else "0.3"
+    mt = "0.05" if quick else "0.2"
     cx = cxx_bench(build, "BM_Dct2d|BM_Mp1dFirstTerm|BM_Mp2dFirstTerm|BM_MpNextTerm<(false|true), false>|BM_MpNextTerm<false, true>", mt)
     lines = []
     P = lines.append
@@ -109,10 +109,10 @@ def main():
     P("")
     P("| method | array | atoms | C++ first term | NumPy first term | speed-up | C++ next term | C++ terms/s | NumPy next term (= its first) | speed-up |")
     P("|---|---|---|---|---|---|---|---|---|---|")
-    sizes = [4, 64] if quick else [4, 64, 128]
+    sizes = [4, 64, 128]
     for kind in ("mp", "mp2d"):
         for side in sizes:
-            nf = None if (kind == "mp2d" and side == 128) else naive_first_term(kind, side)
+            nf = None if side > (64 if kind == "mp" else 16) else naive_first_term(kind, side)  # NumPy: minutes
             first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
             nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
             D = naive_mp.dict1d(side * side) if kind == "mp" else naive_mp.dict2d(side, side)
