@@ -37,7 +37,7 @@ set(PINARRAY_PYTHON "${CMAKE_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH "Pytho
 # Parts, in data-path order: frame layout → LCM types → planners → daemon → tools → tests.
 add_subdirectory(firmware)
 add_subdirectory(lcmtypes)
-foreach(part planners daemon tools tests)
+foreach(part planners daemon tracker tools tests)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt" AND NOT part IN_LIST PINARRAY_SKIP)
     add_subdirectory(${part})
   endif()

@@ -12,7 +12,7 @@ PKGS=(
   build-essential cmake ninja-build pkg-config git   # host build
   clang-format                                     # the one .clang-format
   liblcm-dev liblcm-bin libglib2.0-dev             # LCM C/C++ runtime (its .pc needs glib), lcm-gen
-  libeigen3-dev                                    # planners' linear algebra
+  libeigen3-dev libfftw3-dev                       # planners' linear algebra and DCTs
   libopencv-dev                                    # tracker: camera, detection, images
   libgtest-dev libgmock-dev libbenchmark-dev       # tests and benchmarks
   libtomlplusplus-dev nlohmann-json3-dev libcli11-dev  # config, JSON reports, CLI parsing

@@ -3,26 +3,13 @@
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d video aruco)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
-find_program(LCM_GEN lcm-gen REQUIRED)
-
-# The tracker's own status message (package pinarray), generated here until it joins lcmtypes/.
-set(TRACKER_GEN ${CMAKE_CURRENT_BINARY_DIR}/lcmgen)
-set(TRACKER_LCM ${CMAKE_CURRENT_SOURCE_DIR}/lcmtypes/pinarray_tracker_status_t.lcm)
-add_custom_command(OUTPUT ${TRACKER_GEN}/pinarray/tracker_status_t.hpp
-  COMMAND ${CMAKE_COMMAND} -E make_directory ${TRACKER_GEN}
-  COMMAND ${LCM_GEN} --cpp --cpp-std c++11 --cpp-hpath ${TRACKER_GEN} ${TRACKER_LCM}
-  COMMAND ${LCM_GEN} --python --ppath ${TRACKER_GEN}/python ${TRACKER_LCM}
-  DEPENDS ${TRACKER_LCM} COMMENT "lcm-gen: pinarray.tracker_status_t")
-add_custom_target(pinarray_tracker_lcmgen DEPENDS ${TRACKER_GEN}/pinarray/tracker_status_t.hpp)
-
 add_library(pinarray_tracker STATIC
   src/camera_model.cpp src/renderer.cpp src/detector.cpp src/calibration.cpp src/frame_source.cpp
   src/estimator.cpp src/trajectory.cpp src/controller.cpp src/surface.cpp src/ball_physics.cpp
   src/sim_camera.cpp src/tracker_loop.cpp src/closed_loop_sim.cpp src/plot.cpp)
-add_dependencies(pinarray_tracker pinarray_tracker_lcmgen)
 target_include_directories(pinarray_tracker PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_include_directories(pinarray_tracker SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS} ${TRACKER_GEN})
+target_include_directories(pinarray_tracker SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(pinarray_tracker PUBLIC pinarray::core pinarray_lcmtypes ${OpenCV_LIBS}
                                        nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(pinarray_tracker PRIVATE ${PINARRAY_WARNINGS})

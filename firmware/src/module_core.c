@@ -181,5 +181,13 @@ uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
     if (c->rejects < 255u) ++c->rejects;
     return 0;
   }
+  /* Terms are the bulk of the traffic on a busy bus: straight to the accumulator, without the
+   * addressing checks and the kind switch of pa_core_apply() (same effect as its term case). */
+  if (pa_kind_is_term(m.kind)) {
+    if (m.replace) c->acc = 0;
+    c->acc = pa_sat_acc(c->acc, pa_eval(&c->geom, &m));
+    ++c->frames;
+    return pa_show(c);
+  }
   return pa_core_apply(c, &m);
 }
