@@ -1,8 +1,8 @@
 // Motor model and closed loop (firmware PID) sanity: no-load speed, stall, 35 mm step response.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
 
-#include <cmath>    // std::abs
-#include <cstdio>   // std::printf
+#include <cmath>   // std::abs
+#include <cstdio>  // std::printf
 
 #include "pinarray/sim/array.hpp"  // SimArray, ArrayConfig, kMs
 #include "pinarray/sim/motor.hpp"  // Actuator, MotorParams

@@ -54,16 +54,16 @@ TEST(PlanRunner, LatchedShapeSwitchesOnEveryBusTogether) {
   a.run_until(s.t_end_ns + 10 * kMs);
   const auto [lo, hi] = std::minmax_element(t_change.begin(), t_change.end());
   ASSERT_GE(*lo, 0) << "a module never changed";
-  EXPECT_GE(*lo, 4 * 5 * kMs);               // not before the LATCH slot
-  EXPECT_LT(*hi - *lo, 200000);              // one frame time at 1 Mbit/s (< 135 us)
+  EXPECT_GE(*lo, 4 * 5 * kMs);   // not before the LATCH slot
+  EXPECT_LT(*hi - *lo, 200000);  // one frame time at 1 Mbit/s (< 135 us)
 }
 
 TEST(PlanRunner, ProgressiveSetpointsReachTheirModuleAcrossBuses) {
   SimArray a(four_buses());
   // Planner convention: node = raster module + 1; module 300 sits on bus 2 as node 81.
-  const pinarray::plan_t p = plan(pinarray::plan_t::DISPLAY_PROGRESSIVE,
-                                  {item(PA_K_SETPOINT, 301, false, {8192}),
-                                   item(PA_K_SETPOINT, 1, false, {-8192})});
+  const pinarray::plan_t p =
+      plan(pinarray::plan_t::DISPLAY_PROGRESSIVE,
+           {item(PA_K_SETPOINT, 301, false, {8192}), item(PA_K_SETPOINT, 1, false, {-8192})});
   schedule_plan(a, p, 0, 0.005);
   a.run_until(20 * kMs);
   EXPECT_EQ(a.placement(300).bus, 2);
@@ -86,9 +86,9 @@ TEST(PlanRunner, BadPlansAreRejectedWholeWithAReason) {
     }
   };
   // The first item is fine, the second out of range: nothing at all may be queued.
-  expect_reject(plan(0, {item(PA_K_SETPOINT, 1, false, {100}),
-                         item(PA_K_SETPOINT, 2, false, {200000})}),
-                "item 1");
+  expect_reject(
+      plan(0, {item(PA_K_SETPOINT, 1, false, {100}), item(PA_K_SETPOINT, 2, false, {200000})}),
+      "item 1");
   expect_reject(plan(0, {item(99, 0, false, {})}), "bad kind");
   expect_reject(plan(0, {item(PA_K_SETPOINT, 441, false, {1})}), "no module");
   pinarray::plan_t v = plan(0, {});

@@ -36,8 +36,8 @@ cv::Mat render(const pinarray::array_state_t& s, int cell) {
   if (s.rows < 1 || s.cols < 1 || static_cast<size_t>(s.rows) * static_cast<size_t>(s.cols) != n ||
       s.target.size() != n || s.predicted.size() != n || s.position.size() != n) {
     cv::Mat bad(120, 360, CV_8UC3, cv::Scalar(0, 0, 200));
-    cv::putText(bad, "bad frame: rows x cols != n", cv::Point(8, 64), cv::FONT_HERSHEY_SIMPLEX,
-                0.6, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+    cv::putText(bad, "bad frame: rows x cols != n", cv::Point(8, 64), cv::FONT_HERSHEY_SIMPLEX, 0.6,
+                cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
     return bad;
   }
   cell = std::max(4, std::min(cell, 1024 / std::max<int>(s.cols, s.rows)));

@@ -21,7 +21,9 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 using sim::kMs;
 
-int64_t ns(double s) { return static_cast<int64_t>(std::llround(s * 1e9)); }
+int64_t ns(double s) {
+  return static_cast<int64_t>(std::llround(s * 1e9));
+}
 
 // A step signal from change events, sampled at t (the value of the last event at or before t).
 struct StepSignal {
@@ -158,8 +160,10 @@ DelayPoint run_wave(const DelayOptions& o, SendMethod method, int n, double t_ms
       const double turns = 1.0 / (4.0 * (n - 1));  // k_N in turns per module, Q32
       m.f[PA_T_WAVE_K] = static_cast<int32_t>(
           static_cast<uint32_t>(std::llround(turns * 4294967296.0) & 0xFFFFFFFFll));
-      m.f[PA_T_WAVE_A] = static_cast<int32_t>(std::lround(o.wave_amplitude * std::cos(v * t) * 16384));
-      m.f[PA_T_WAVE_B] = static_cast<int32_t>(std::lround(-o.wave_amplitude * std::sin(v * t) * 16384));
+      m.f[PA_T_WAVE_A] =
+          static_cast<int32_t>(std::lround(o.wave_amplitude * std::cos(v * t) * 16384));
+      m.f[PA_T_WAVE_B] =
+          static_cast<int32_t>(std::lround(-o.wave_amplitude * std::sin(v * t) * 16384));
       a.send(-1, m, tj);
     } else {
       // The sequential display of the same wave: the shape at the start of each sweep, one
@@ -169,8 +173,8 @@ DelayPoint run_wave(const DelayOptions& o, SendMethod method, int n, double t_ms
       const sim::Placement pl = a.placement(mod);
       m.kind = PA_K_SETPOINT;
       m.node = pl.node;
-      m.f[PA_SETPOINT_VALUE] =
-          static_cast<int32_t>(std::lround(o.wave_amplitude * std::sin(k_n * mod - v * ts) * 65536));
+      m.f[PA_SETPOINT_VALUE] = static_cast<int32_t>(
+          std::lround(o.wave_amplitude * std::sin(k_n * mod - v * ts) * 65536));
       a.send(pl.bus, m, tj);
     }
   }
@@ -213,7 +217,9 @@ DelayPoint run_wave(const DelayOptions& o, SendMethod method, int n, double t_ms
 }
 }  // namespace
 
-const char* kind_name(DelayKind k) { return k == DelayKind::Binary ? "binary" : "wave"; }
+const char* kind_name(DelayKind k) {
+  return k == DelayKind::Binary ? "binary" : "wave";
+}
 const char* method_name(SendMethod m) {
   return m == SendMethod::Broadcast ? "broadcast" : "sequential";
 }
@@ -299,10 +305,14 @@ nlohmann::json to_json(const DelayResult& r) {
   nlohmann::json j;
   const DelayOptions& o = r.options;
   j["experiment"] = kind_name(o.kind);
-  j["options"] = {{"cycles", o.cycles},           {"binary_height", o.binary_height},
-                  {"wave_period_s", o.wave_period_s}, {"wave_amplitude", o.wave_amplitude},
-                  {"windows", o.windows},         {"max_per_bus", o.max_per_bus},
-                  {"bitrate", o.bitrate},         {"seed", o.seed}};
+  j["options"] = {{"cycles", o.cycles},
+                  {"binary_height", o.binary_height},
+                  {"wave_period_s", o.wave_period_s},
+                  {"wave_amplitude", o.wave_amplitude},
+                  {"windows", o.windows},
+                  {"max_per_bus", o.max_per_bus},
+                  {"bitrate", o.bitrate},
+                  {"seed", o.seed}};
   j["points"] = nlohmann::json::array();
   for (const DelayPoint& p : r.points) {
     nlohmann::json q = {{"method", method_name(p.method)},
@@ -363,7 +373,8 @@ std::string to_table(const DelayResult& r) {
     os << buf;
   }
   for (const AlphaFit& a : r.alpha) {
-    std::snprintf(buf, sizeof buf, "alpha (tau ~ N^alpha) %-10s T_msg=%4.1f ms: %.4f over %d points\n",
+    std::snprintf(buf, sizeof buf,
+                  "alpha (tau ~ N^alpha) %-10s T_msg=%4.1f ms: %.4f over %d points\n",
                   method_name(a.method), a.t_msg_s * 1e3, a.alpha, a.points);
     os << buf;
   }

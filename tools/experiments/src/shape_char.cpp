@@ -81,9 +81,8 @@ ShapeRun run_shape(const ShapeOptions& o, const std::string& shape, const std::s
     dev = std::max(dev, std::abs(h(i) - shown));
   }
   r.final_max_dev = dev;
-  r.final_err_gap = r.err_quantized.empty()
-                        ? 0.0
-                        : std::abs(r.err_measured.back() - r.err_quantized.back());
+  r.final_err_gap =
+      r.err_quantized.empty() ? 0.0 : std::abs(r.err_measured.back() - r.err_quantized.back());
   r.sim_s = static_cast<double>(a.now_ns()) / 1e9;
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
   return r;
@@ -108,9 +107,12 @@ ShapeResult run_shape_characterization(const ShapeOptions& o, const Progress& pr
 nlohmann::json to_json(const ShapeResult& r) {
   nlohmann::json j;
   j["experiment"] = "shapes";
-  j["options"] = {{"rows", r.options.rows},         {"cols", r.options.cols},
-                  {"settle_s", r.options.settle_s}, {"t_msg_s", r.options.t_msg_s},
-                  {"seed", r.options.seed},         {"max_terms", r.options.max_terms},
+  j["options"] = {{"rows", r.options.rows},
+                  {"cols", r.options.cols},
+                  {"settle_s", r.options.settle_s},
+                  {"t_msg_s", r.options.t_msg_s},
+                  {"seed", r.options.seed},
+                  {"max_terms", r.options.max_terms},
                   {"normalization", r.options.normalization}};
   j["runs"] = nlohmann::json::array();
   for (const ShapeRun& s : r.runs) {
@@ -131,9 +133,8 @@ nlohmann::json to_json(const ShapeResult& r) {
 std::string to_table(const ShapeResult& r) {
   std::ostringstream os;
   char buf[200];
-  std::snprintf(buf, sizeof buf, "%-9s %-10s %5s %9s %9s %9s %12s %9s %6s %6s\n", "shape",
-                "method", "msgs", "float", "quant", "measured", "max dev[mm]", "gap", "K20q",
-                "K20m");
+  std::snprintf(buf, sizeof buf, "%-9s %-10s %5s %9s %9s %9s %12s %9s %6s %6s\n", "shape", "method",
+                "msgs", "float", "quant", "measured", "max dev[mm]", "gap", "K20q", "K20m");
   os << "shape characterization (" << r.options.rows << "x" << r.options.cols
      << ", relative error after the last message; K20: messages to 20 % error)\n"
      << buf;
@@ -144,12 +145,11 @@ std::string to_table(const ShapeResult& r) {
         if (e[k] <= 0.2 + 1e-12) return static_cast<int>(k);
       return -1;
     };
-    std::snprintf(buf, sizeof buf, "%-9s %-10s %5d %9.4f %9.4f %9.4f %12.3f %9.4f %6d %6d\n",
-                  s.shape.c_str(), s.method.c_str(), s.messages,
-                  s.err_float.empty() ? 0.0 : s.err_float.back(),
-                  s.err_quantized.empty() ? 0.0 : s.err_quantized.back(),
-                  s.err_measured.back(), s.final_max_dev * stroke, s.final_err_gap,
-                  k20(s.err_quantized), k20(s.err_measured));
+    std::snprintf(
+        buf, sizeof buf, "%-9s %-10s %5d %9.4f %9.4f %9.4f %12.3f %9.4f %6d %6d\n", s.shape.c_str(),
+        s.method.c_str(), s.messages, s.err_float.empty() ? 0.0 : s.err_float.back(),
+        s.err_quantized.empty() ? 0.0 : s.err_quantized.back(), s.err_measured.back(),
+        s.final_max_dev * stroke, s.final_err_gap, k20(s.err_quantized), k20(s.err_measured));
     os << buf;
   }
   return os.str();

@@ -7,7 +7,7 @@
 //                    hardware-in-the-loop stand-in for missing modules, driven by pinarrayd
 //                    or anything else on the bus, in real time.
 // Either way the array state goes out as array_state_t on PINARRAY_ARRAY at --rate Hz.
-#include <CLI/CLI.hpp>  // CLI::App, CLI11_PARSE
+#include <CLI/CLI.hpp>      // CLI::App, CLI11_PARSE
 #include <lcm/lcm-cpp.hpp>  // lcm::LCM
 
 #include <atomic>    // std::atomic
@@ -22,17 +22,19 @@
 #include <thread>    // std::this_thread::sleep_until
 #include <vector>    // std::vector
 
-#include "pinarray/plan_t.hpp"             // pinarray::plan_t
-#include "pinarray/sim/array.hpp"          // SimArray
-#include "pinarray/sim/lcm_state.hpp"      // make_array_state
-#include "pinarray/sim/plan_runner.hpp"    // schedule_plan
-#include "pinarray/sim/socketcan_port.hpp"              // SocketCanPort
+#include "pinarray/plan_t.hpp"              // pinarray::plan_t
+#include "pinarray/sim/array.hpp"           // SimArray
+#include "pinarray/sim/lcm_state.hpp"       // make_array_state
+#include "pinarray/sim/plan_runner.hpp"     // schedule_plan
+#include "pinarray/sim/socketcan_port.hpp"  // SocketCanPort
 
 using namespace pinarray::sim;
 
 namespace {
 std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop = true; }
+void on_signal(int) {
+  g_stop = true;
+}
 
 int64_t wall_us() {
   return std::chrono::duration_cast<std::chrono::microseconds>(
@@ -110,11 +112,11 @@ int main(int argc, char** argv) {
   if (bus == "sim") lc.subscribe(prefix + "PLAN", &PlanInbox::handle, &inbox);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
-  if (!ports.empty()) {
-    a->on_module_tx = [&](int b, const pa_frame& f) { ports[static_cast<size_t>(b)]->send(f); };
-  }
-  std::fprintf(stderr, "pinarray-sim: %d modules (%dx%d) on %d %s bus(es)\n", a->size(),
-               cfg.rows, cfg.cols, a->buses(), bus.c_str());
+  std::vector<SocketCanPort*> raw;
+  for (auto& p : ports) raw.push_back(p.get());
+  if (!raw.empty()) attach(*a, raw);
+  std::fprintf(stderr, "pinarray-sim: %d modules (%dx%d) on %d %s bus(es)\n", a->size(), cfg.rows,
+               cfg.cols, a->buses(), bus.c_str());
   if (bus == "sim" || auto_home) {
     pa_msg m{};
     m.node = PA_NODE_ALL;
@@ -130,23 +132,17 @@ int main(int argc, char** argv) {
   const int64_t pub_every = rate > 0 ? static_cast<int64_t>(1e9 / rate) : 0;
   int64_t next_pub = 0, next_log = 1000 * kMs;
   const auto w0 = std::chrono::steady_clock::now();
-  std::vector<pa_frame> rx;
   int64_t plans = 0, rejected = 0;
   while (!g_stop && (duration <= 0 || a->now_ns() < static_cast<int64_t>(duration * 1e9))) {
-    // Frames from the real bus(es) reach the modules before the next step (<= 1 ms late).
-    for (size_t b = 0; b < ports.size(); ++b) {
-      rx.clear();
-      ports[b]->receive_all(rx);
-      for (const pa_frame& f : rx) a->inject(static_cast<int>(b), f);
-    }
     lc.handleTimeout(0);
     if (inbox.latest) {
       try {
         a->cancel_pending();  // latest plan wins
         const PlanSchedule s = schedule_plan(*a, *inbox.latest, a->now_ns() + dt, t_msg);
         ++plans;
-        if (verbose) std::fprintf(stderr, "plan %lld: %d frames\n",
-                                  static_cast<long long>(inbox.latest->plan_id), s.frames);
+        if (verbose)
+          std::fprintf(stderr, "plan %lld: %d frames\n",
+                       static_cast<long long>(inbox.latest->plan_id), s.frames);
       } catch (const std::exception& e) {
         ++rejected;
         std::fprintf(stderr, "pinarray-sim: plan %lld rejected: %s\n",
@@ -154,7 +150,12 @@ int main(int argc, char** argv) {
       }
       inbox.latest.reset();
     }
-    a->run_until(a->now_ns() + dt);
+    // Frames from the real bus(es) reach the modules before the step (<= 1 ms late).
+    if (!raw.empty()) {
+      hil_step(*a, raw);
+    } else {
+      a->run_until(a->now_ns() + dt);
+    }
     if (pub_every && a->now_ns() >= next_pub) {
       const pinarray::array_state_t s = make_array_state(*a, wall_us());
       lc.publish(prefix + "ARRAY", &s);
@@ -170,13 +171,14 @@ int main(int argc, char** argv) {
       next_log += 1000 * kMs;
     }
     if (speed > 0) {
-      std::this_thread::sleep_until(
-          w0 + std::chrono::nanoseconds(static_cast<int64_t>(static_cast<double>(a->now_ns()) / speed)));
+      std::this_thread::sleep_until(w0 + std::chrono::nanoseconds(static_cast<int64_t>(
+                                             static_cast<double>(a->now_ns()) / speed)));
     }
   }
   long long fails = 0;
   for (auto& p : ports) fails += p->send_failures();
-  std::fprintf(stderr, "pinarray-sim: stopped at t=%.3f s, %lld plans, %lld rejected, %lld send failures\n",
+  std::fprintf(stderr,
+               "pinarray-sim: stopped at t=%.3f s, %lld plans, %lld rejected, %lld send failures\n",
                static_cast<double>(a->now_ns()) / 1e9, static_cast<long long>(plans),
                static_cast<long long>(rejected), fails);
   return 0;

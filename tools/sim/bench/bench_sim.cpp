@@ -27,7 +27,8 @@ void BM_WaveStream(benchmark::State& st) {
       m.kind = PA_K_T_WAVE;
       m.replace = 1;
       const double ph = kTwoPi * static_cast<double>(k) * 0.005 / 3.0;
-      m.f[PA_T_WAVE_K] = static_cast<int32_t>(static_cast<uint32_t>(1u << 30) / static_cast<uint32_t>(n - 1));
+      m.f[PA_T_WAVE_K] =
+          static_cast<int32_t>(static_cast<uint32_t>(1u << 30) / static_cast<uint32_t>(n - 1));
       m.f[PA_T_WAVE_A] = static_cast<int32_t>(std::lround(0.4 * std::cos(ph) * 16384));
       m.f[PA_T_WAVE_B] = static_cast<int32_t>(std::lround(-0.4 * std::sin(ph) * 16384));
       a.send(-1, m, t0 + j * 5 * kMs);
@@ -41,5 +42,10 @@ void BM_WaveStream(benchmark::State& st) {
 }
 }  // namespace
 
-BENCHMARK(BM_WaveStream)->Arg(16)->Arg(1024)->Arg(4096)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_WaveStream)
+    ->Arg(16)
+    ->Arg(1024)
+    ->Arg(4096)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK_MAIN();

@@ -17,20 +17,29 @@ double MotorParams::ke() const {
   const double w0 = kTwoPi * no_load_rev_s;
   return (supply_v - r_ohm * no_load_a) / w0;
 }
-double MotorParams::coulomb_nm() const { return coulomb_share * ke() * no_load_a; }
+double MotorParams::coulomb_nm() const {
+  return coulomb_share * ke() * no_load_a;
+}
 double MotorParams::viscous() const {
   return (1.0 - coulomb_share) * ke() * no_load_a / (kTwoPi * no_load_rev_s);
 }
-double MotorParams::inertia() const { return tau_mech_s * ke() * ke() / r_ohm; }
+double MotorParams::inertia() const {
+  return tau_mech_s * ke() * ke() / r_ohm;
+}
 double MotorParams::gravity_nm() const {
   // Lifting force m g through a screw of pitch p at efficiency eta needs m g p / (2 pi eta)
   // at the screw, divided by the gear at the motor.
   return moving_mass_kg * kG * (pitch_mm * 1e-3) / (kTwoPi * screw_efficiency) / gear;
 }
-double MotorParams::mm_per_rad() const { return pitch_mm / (kTwoPi * gear); }
-double MotorParams::counts_per_mm() const { return cpr / pitch_mm; }
+double MotorParams::mm_per_rad() const {
+  return pitch_mm / (kTwoPi * gear);
+}
+double MotorParams::counts_per_mm() const {
+  return cpr / pitch_mm;
+}
 
-Actuator::Actuator(const MotorParams& p, double dt_s, double x0_mm) : p_(p), dt_(dt_s), x_mm_(x0_mm) {
+Actuator::Actuator(const MotorParams& p, double dt_s, double x0_mm)
+    : p_(p), dt_(dt_s), x_mm_(x0_mm) {
   kt_ = p_.ke();
   tc_ = p_.coulomb_nm();
   ts_ = tc_ * p_.stiction_ratio;

@@ -36,10 +36,9 @@ PlanSchedule schedule_plan(SimArray& a, const pinarray::plan_t& p, int64_t t0_ns
     throw std::invalid_argument("num_items does not match the items");
   }
   if ((p.rows != 0 || p.cols != 0) && (p.rows != a.config().rows || p.cols != a.config().cols)) {
-    throw std::invalid_argument("plan for " + std::to_string(p.rows) + "x" +
-                                std::to_string(p.cols) + ", array is " +
-                                std::to_string(a.config().rows) + "x" +
-                                std::to_string(a.config().cols));
+    throw std::invalid_argument(
+        "plan for " + std::to_string(p.rows) + "x" + std::to_string(p.cols) + ", array is " +
+        std::to_string(a.config().rows) + "x" + std::to_string(a.config().cols));
   }
   const double t_msg = p.t_msg_s > 0 ? p.t_msg_s : default_t_msg_s;
   if (!(t_msg >= 0.0002 && t_msg <= 0.1)) throw std::invalid_argument("t_msg outside 0.2..100 ms");
@@ -52,8 +51,10 @@ PlanSchedule schedule_plan(SimArray& a, const pinarray::plan_t& p, int64_t t0_ns
     slots.push_back({-1, encode_exact(m, pa_kind_name(kind))});
   };
   const bool latched = p.display == pinarray::plan_t::DISPLAY_LATCHED;
-  if (latched) control(PA_K_CTL_CLEAR, 1);
-  else if (p.display == pinarray::plan_t::DISPLAY_PROGRESSIVE && p.clear_first) control(PA_K_CTL_CLEAR, 0);
+  if (latched)
+    control(PA_K_CTL_CLEAR, 1);
+  else if (p.display == pinarray::plan_t::DISPLAY_PROGRESSIVE && p.clear_first)
+    control(PA_K_CTL_CLEAR, 0);
   else if (p.display != pinarray::plan_t::DISPLAY_RAW &&
            p.display != pinarray::plan_t::DISPLAY_PROGRESSIVE) {
     throw std::invalid_argument("unknown display mode " + std::to_string(p.display));
@@ -61,7 +62,8 @@ PlanSchedule schedule_plan(SimArray& a, const pinarray::plan_t& p, int64_t t0_ns
   for (size_t i = 0; i < p.items.size(); ++i) {
     const pinarray::plan_item_t& it = p.items[i];
     const std::string what = "item " + std::to_string(i);
-    if (it.kind <= PA_K_NONE || it.kind >= PA_K_COUNT) throw std::invalid_argument(what + ": bad kind");
+    if (it.kind <= PA_K_NONE || it.kind >= PA_K_COUNT)
+      throw std::invalid_argument(what + ": bad kind");
     pa_msg m{};
     m.kind = static_cast<uint8_t>(it.kind);
     m.replace = it.replace ? 1 : 0;
@@ -69,7 +71,8 @@ PlanSchedule schedule_plan(SimArray& a, const pinarray::plan_t& p, int64_t t0_ns
     int bus = -1;
     if (!pa_kind_is_term(m.kind) && it.node != 0) {
       const int mod = it.node - 1;
-      if (mod < 0 || mod >= a.size()) throw std::invalid_argument(what + ": no module " + std::to_string(it.node));
+      if (mod < 0 || mod >= a.size())
+        throw std::invalid_argument(what + ": no module " + std::to_string(it.node));
       const Placement pl = a.placement(mod);
       bus = pl.bus;
       m.node = pl.node;

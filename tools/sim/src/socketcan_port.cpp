@@ -9,7 +9,8 @@
 
 #include <cerrno>     // errno
 #include <cstring>    // std::strerror, std::memcpy
-#include <stdexcept>  // std::runtime_error
+#include <stdexcept>  // std::runtime_error, std::invalid_argument
+#include <string>     // std::to_string
 
 namespace pinarray::sim {
 
@@ -62,6 +63,24 @@ bool SocketCanPort::send(const pa_frame& f) {
     return false;
   }
   return true;
+}
+
+void attach(SimArray& a, const std::vector<SocketCanPort*>& ports) {
+  if (static_cast<int>(ports.size()) != a.buses()) {
+    throw std::invalid_argument("the array has " + std::to_string(a.buses()) + " buses, " +
+                                std::to_string(ports.size()) + " interfaces given");
+  }
+  a.on_module_tx = [ports](int b, const pa_frame& f) { ports[static_cast<size_t>(b)]->send(f); };
+}
+
+void hil_step(SimArray& a, const std::vector<SocketCanPort*>& ports) {
+  static thread_local std::vector<pa_frame> rx;
+  for (size_t b = 0; b < ports.size(); ++b) {
+    rx.clear();
+    ports[b]->receive_all(rx);
+    for (const pa_frame& f : rx) a.inject(static_cast<int>(b), f);
+  }
+  a.run_until(a.now_ns() + static_cast<int64_t>(a.config().dt_s * 1e9 + 0.5));
 }
 
 }  // namespace pinarray::sim

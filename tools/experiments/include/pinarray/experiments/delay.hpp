@@ -50,9 +50,9 @@ struct DelayPoint {
   int buses = 0;
   double t_msg_s = 0;
   bool measured = false;
-  std::string note;          // why not measured
-  double tau_s = 0;          // normalized cross-correlation over the whole record
-  double tau_mean_s = 0;     // mean and standard deviation of the per-window delays
+  std::string note;       // why not measured
+  double tau_s = 0;       // normalized cross-correlation over the whole record
+  double tau_mean_s = 0;  // mean and standard deviation of the per-window delays
   double tau_std_s = 0;
   int windows = 0;
   double ncc_peak = 0;
@@ -61,11 +61,11 @@ struct DelayPoint {
   // and departs from it once the sequential refresh N T_msg is a sizeable part of T (the
   // staircase's sampling images shift the correlation peak).
   double tau_phase_s = 0;
-  double refresh_s = 0;  // how often one module gets a new value: T_msg (broadcast), N T_msg
-  double predicted_s = 0;    // paper: T_msg (N - 1) or 0; T/4 + T_msg (N - 1) or T/4
-  double sim_s = 0;          // simulated seconds
-  double wall_s = 0;         // wall-clock seconds it took
-  int64_t frames = 0;        // frames delivered on all buses
+  double refresh_s = 0;    // how often one module gets a new value: T_msg (broadcast), N T_msg
+  double predicted_s = 0;  // paper: T_msg (N - 1) or 0; T/4 + T_msg (N - 1) or T/4
+  double sim_s = 0;        // simulated seconds
+  double wall_s = 0;       // wall-clock seconds it took
+  int64_t frames = 0;      // frames delivered on all buses
 };
 
 struct AlphaFit {

@@ -17,10 +17,10 @@ struct ShapeOptions {
   // Paper: sequential, dct1d, mp; the planners' other methods work the same way.
   std::vector<std::string> methods{"sequential", "dct1d", "dct2d", "mp", "mp2d", "omp", "rbf"};
   int rows = 4, cols = 4;
-  int max_terms = 0;       // planners' default (N messages)
-  double settle_s = 2.0;   // after each message, before the "height scan"
+  int max_terms = 0;      // planners' default (N messages)
+  double settle_s = 2.0;  // after each message, before the "height scan"
   double t_msg_s = 0.005;
-  uint64_t seed = 1;       // random shape, power-up positions
+  uint64_t seed = 1;  // random shape, power-up positions
   int max_per_bus = 110;
   // "paper": stretched over the whole stroke around the level; "above": from the level up
   // (the paper's peak needing one sequential message reads like this); see planners/shape.hpp.

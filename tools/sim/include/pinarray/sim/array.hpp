@@ -7,7 +7,7 @@
 #include <string>      // std::string
 #include <vector>      // std::vector
 
-#include "pinarray/protocol.h"      // pa_frame, pa_msg
+#include "pinarray/protocol.h"       // pa_frame, pa_msg
 #include "pinarray/sim/can_bus.hpp"  // CanBus
 #include "pinarray/sim/module.hpp"   // SimModule
 #include "pinarray/sim/motor.hpp"    // MotorParams
@@ -18,14 +18,14 @@ constexpr int64_t kMs = 1000000;  // ns
 constexpr int kPidPeriodMs = 16;  // PA_PID_PERIOD_MS
 
 struct ArrayConfig {
-  int rows = 4, cols = 4;    // N = rows x cols modules, raster n = y * cols + x
-  int buses = 0;             // 0: as few as max_per_bus allows
-  int max_per_bus = 110;     // CAN transceivers: about 110 nodes per bus
+  int rows = 4, cols = 4;  // N = rows x cols modules, raster n = y * cols + x
+  int buses = 0;           // 0: as few as max_per_bus allows
+  int max_per_bus = 110;   // CAN transceivers: about 110 nodes per bus
   int64_t bitrate = 1000000;
   MotorParams motor;
-  double dt_s = 1e-3;        // actuator sub-step; divides the 16 ms control period
-  bool dynamics = true;      // false: only the receive side (no PID, no actuator)
-  uint64_t seed = 1;         // power-up positions and control-loop phases
+  double dt_s = 1e-3;                         // actuator sub-step; divides the 16 ms control period
+  bool dynamics = true;                       // false: only the receive side (no PID, no actuator)
+  uint64_t seed = 1;                          // power-up positions and control-loop phases
   double x0_min_mm = 10.0, x0_max_mm = 60.0;  // power-up positions, uniform
 };
 

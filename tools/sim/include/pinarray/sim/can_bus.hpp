@@ -13,10 +13,10 @@ namespace pinarray::sim {
 struct CanBusStats {
   int64_t host_frames = 0;
   int64_t module_frames = 0;
-  int64_t bits = 0;                // stuffed bits of every completed frame
-  int64_t busy_ns = 0;             // time the wire carried a frame
-  int64_t arbitration_waits = 0;   // frames that found the bus busy or lost arbitration
-  int64_t max_host_wait_ns = 0;    // longest time a host frame waited for the wire
+  int64_t bits = 0;               // stuffed bits of every completed frame
+  int64_t busy_ns = 0;            // time the wire carried a frame
+  int64_t arbitration_waits = 0;  // frames that found the bus busy or lost arbitration
+  int64_t max_host_wait_ns = 0;   // longest time a host frame waited for the wire
 };
 
 // Who sent a completed frame.

@@ -4,8 +4,8 @@
 #include <cstdint>  // uint8_t, uint16_t, uint32_t
 #include <vector>   // std::vector
 
-#include "pinarray/protocol.h"      // pa_frame
-#include "pinarray/sim/motor.hpp"   // Actuator, MotorParams
+#include "pinarray/protocol.h"     // pa_frame
+#include "pinarray/sim/motor.hpp"  // Actuator, MotorParams
 
 extern "C" {
 #include "can_setup.h"  // pa_can_filters  (firmware/nano/logic)
@@ -16,11 +16,11 @@ namespace pinarray::sim {
 
 struct ModuleSetup {
   uint32_t uid = 1;
-  uint8_t node = 1;            // 1..127 on its bus
-  uint8_t col = 0, row = 0;    // where it sits
+  uint8_t node = 1;             // 1..127 on its bus
+  uint8_t col = 0, row = 0;     // where it sits
   uint16_t cols = 1, rows = 1;  // array size
-  double x0_mm = 35.0;         // slider position at power-up (not homed)
-  int tick_phase_us = 0;       // when its 16 ms control loop runs, relative to t = 0
+  double x0_mm = 35.0;          // slider position at power-up (not homed)
+  int tick_phase_us = 0;        // when its 16 ms control loop runs, relative to t = 0
 };
 
 class SimModule {

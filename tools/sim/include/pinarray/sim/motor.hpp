@@ -27,16 +27,16 @@ struct MotorParams {
   double screw_efficiency = 0.35;
   int cpr = 280;  // encoder counts per output revolution (7 PPR Hall x 4 edges x 1:10)
   // Geometry, mm from the lower switch's closing point.
-  double stroke_mm = 70.0;   // the upper switch closes at stroke_mm, the lower one at 0
-  double hard_stop_mm = 1.0; // the slider stops this far beyond a switch
+  double stroke_mm = 70.0;    // the upper switch closes at stroke_mm, the lower one at 0
+  double hard_stop_mm = 1.0;  // the slider stops this far beyond a switch
 
   // Derived constants.
-  double ke() const;           // V s / rad (= Kt in N m / A)
-  double coulomb_nm() const;   // Tc, motor side
-  double viscous() const;      // b, N m s / rad
-  double inertia() const;      // J, kg m^2
-  double gravity_nm() const;   // Tg, motor side (positive = pulls down)
-  double mm_per_rad() const;   // slider travel per motor radian
+  double ke() const;          // V s / rad (= Kt in N m / A)
+  double coulomb_nm() const;  // Tc, motor side
+  double viscous() const;     // b, N m s / rad
+  double inertia() const;     // J, kg m^2
+  double gravity_nm() const;  // Tg, motor side (positive = pulls down)
+  double mm_per_rad() const;  // slider travel per motor radian
   double counts_per_mm() const;
 };
 
@@ -59,14 +59,18 @@ class Actuator {
   bool limit_lo() const { return x_mm_ <= 0.0; }
   bool limit_hi() const { return x_mm_ >= p_.stroke_mm; }
   const MotorParams& params() const { return p_; }
-  void set_position_mm(double x) { x_mm_ = x; w_ = 0; i_ = 0; }
+  void set_position_mm(double x) {
+    x_mm_ = x;
+    w_ = 0;
+    i_ = 0;
+  }
 
  private:
   MotorParams p_;
   double dt_;
-  double x_mm_;  // slider position
-  double w_ = 0; // motor speed, rad/s
-  double i_ = 0; // armature current, A
+  double x_mm_;   // slider position
+  double w_ = 0;  // motor speed, rad/s
+  double i_ = 0;  // armature current, A
   // Exact discretisation of [i, w, theta]' = A [i, w, theta] + B [V, T_load] over dt.
   Eigen::Matrix3d phi_;
   Eigen::Matrix<double, 3, 2> gam_;

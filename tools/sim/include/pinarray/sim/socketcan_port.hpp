@@ -4,7 +4,8 @@
 #include <string>  // std::string
 #include <vector>  // std::vector
 
-#include "pinarray/protocol.h"  // pa_frame
+#include "pinarray/protocol.h"     // pa_frame
+#include "pinarray/sim/array.hpp"  // SimArray
 
 namespace pinarray::sim {
 
@@ -29,5 +30,11 @@ class SocketCanPort {
   std::string name_;
   long long send_failures_ = 0;
 };
+
+// Hardware in the loop: bus b of the array is ports[b]. attach() routes the modules' frames to
+// the sockets; each hil_step() hands every received frame to its bus's modules, then advances
+// the simulation one sub-step (call it once per dt of wall time for real time).
+void attach(SimArray& a, const std::vector<SocketCanPort*>& ports);
+void hil_step(SimArray& a, const std::vector<SocketCanPort*>& ports);
 
 }  // namespace pinarray::sim

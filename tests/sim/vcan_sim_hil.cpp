@@ -1,0 +1,291 @@
+// Hardware in the loop on real SocketCAN vcan (runs in the vcan VM): simulated modules on vcan0
+// answer a raw host, follow the real pinarrayd, and show the delay experiments' timing.
+#include <gtest/gtest.h>  // TEST, GTEST_SKIP, EXPECT_*
+
+#include <linux/can.h>      // CAN_RAW
+#include <linux/can/raw.h>  // CAN_RAW_FILTER
+#include <net/if.h>         // if_nametoindex
+#include <signal.h>         // kill, SIGTERM
+#include <sys/socket.h>     // socket
+#include <sys/wait.h>       // waitpid
+#include <unistd.h>         // fork, execv, close
+
+#include <atomic>  // std::atomic
+#include <chrono>  // std::chrono
+#include <cmath>   // std::abs
+#include <cstdio>  // std::printf
+#include <memory>  // std::unique_ptr
+#include <mutex>   // std::mutex
+#include <string>  // std::string
+#include <thread>  // std::thread
+#include <vector>  // std::vector
+
+#include <lcm/lcm-cpp.hpp>  // lcm::LCM
+
+#include "pinarray/plan_t.hpp"              // pinarray::plan_t
+#include "pinarray/sim/array.hpp"           // SimArray
+#include "pinarray/sim/socketcan_port.hpp"  // SocketCanPort, attach, hil_step
+
+using namespace pinarray::sim;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+std::string unavailable() {
+  const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+  if (fd < 0) return "no AF_CAN in this kernel (runs in the vcan VM: tests/vcan/run.sh)";
+  close(fd);
+  if (if_nametoindex("vcan0") == 0) return "no vcan0";
+  return "";
+}
+
+// N simulated modules on vcan0, stepped in real time by a thread (1 ms steps).
+class HilArray {
+ public:
+  explicit HilArray(int rows, int cols, bool home) : port_("vcan0") {
+    ArrayConfig c;
+    c.rows = rows;
+    c.cols = cols;
+    c.buses = 1;
+    a_ = std::make_unique<SimArray>(c);
+    attach(*a_, {&port_});
+    if (home) {
+      pa_msg m{};
+      for (uint8_t k : {uint8_t{PA_K_CTL_ENABLE}, uint8_t{PA_K_CTL_HOME}}) {
+        m.kind = k;
+        pa_frame f;
+        pa_encode(&m, &f, nullptr);
+        a_->inject(0, f);
+      }
+    }
+    th_ = std::thread([this] {
+      const auto t0 = Clock::now();
+      while (run_) {
+        {
+          std::lock_guard<std::mutex> lk(mu_);
+          hil_step(*a_, {&port_});
+        }
+        std::this_thread::sleep_until(t0 + std::chrono::nanoseconds(a_->now_ns()));
+      }
+    });
+  }
+  ~HilArray() {
+    run_ = false;
+    th_.join();
+  }
+  template <typename F>
+  void with(F f) {
+    std::lock_guard<std::mutex> lk(mu_);
+    f(*a_);
+  }
+
+ private:
+  SocketCanPort port_;
+  std::unique_ptr<SimArray> a_;
+  std::mutex mu_;
+  std::atomic<bool> run_{true};
+  std::thread th_;
+};
+
+pa_frame enc(pa_msg m) {
+  pa_frame f;
+  EXPECT_EQ(pa_encode(&m, &f, nullptr), PA_OK);
+  return f;
+}
+
+// The real daemon on vcan0 with its own LCM port.
+class Daemon {
+ public:
+  explicit Daemon(int rows, int cols) {
+    url_ = "udpm://239.255.76.67:" + std::to_string(30000 + getpid() % 20000) + "?ttl=0";
+    std::vector<std::string> args{PINARRAYD_BIN,
+                                  "--bus",
+                                  "socketcan",
+                                  "--interface",
+                                  "vcan0",
+                                  "--lcm-url",
+                                  url_,
+                                  "--rows",
+                                  std::to_string(rows),
+                                  "--cols",
+                                  std::to_string(cols),
+                                  "--no-realtime",
+                                  "--t-msg",
+                                  "0.005"};
+    pid_ = fork();
+    if (pid_ == 0) {
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(PINARRAYD_BIN, argv.data());
+      _exit(127);
+    }
+    lcm_ = std::make_unique<lcm::LCM>(url_);
+  }
+  ~Daemon() {
+    kill(pid_, SIGTERM);
+    waitpid(pid_, nullptr, 0);
+  }
+  void publish(const pinarray::plan_t& p) { lcm_->publish("PINARRAY_PLAN", &p); }
+  bool alive() { return waitpid(pid_, nullptr, WNOHANG) == 0; }
+
+ private:
+  std::string url_;
+  pid_t pid_ = -1;
+  std::unique_ptr<lcm::LCM> lcm_;
+};
+
+pinarray::plan_t plan_of(const std::vector<pa_msg>& items, int64_t id) {
+  pinarray::plan_t p{};
+  p.version = pinarray::plan_t::VERSION;
+  p.plan_id = id;
+  p.source = "vcan_sim_hil";
+  p.display = pinarray::plan_t::DISPLAY_PROGRESSIVE;
+  for (const pa_msg& m : items) {
+    pinarray::plan_item_t it{};
+    it.kind = m.kind;
+    it.node = m.node;
+    it.replace = m.replace != 0;
+    for (int k = 0; k < 7; ++k) it.field[k] = m.f[k];
+    p.items.push_back(it);
+  }
+  p.num_items = static_cast<int32_t>(p.items.size());
+  return p;
+}
+}  // namespace
+
+TEST(VcanSimHil, ModulesHomeFollowASetpointAndAnswerFeedback) {
+  const std::string why = unavailable();
+  if (!why.empty()) GTEST_SKIP() << why;
+  HilArray hil(2, 2, false);
+  SocketCanPort host("vcan0");
+  pa_msg m{};
+  m.kind = PA_K_CTL_ENABLE;
+  host.send(enc(m));
+  m.kind = PA_K_CTL_HOME;
+  host.send(enc(m));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  pa_msg sp{};
+  sp.kind = PA_K_SETPOINT;
+  sp.node = 2;
+  sp.f[PA_SETPOINT_VALUE] = 16384;  // level + 0.25 stroke
+  host.send(enc(sp));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));
+  std::vector<pa_frame> rx;
+  host.receive_all(rx);  // heartbeats so far
+  pa_msg fb{};
+  fb.kind = PA_K_CTL_FEEDBACK;
+  fb.node = 2;
+  host.send(enc(fb));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  host.receive_all(rx);
+  int heartbeats = 0;
+  bool got_fb = false;
+  for (const pa_frame& f : rx) {
+    pa_msg d;
+    ASSERT_EQ(pa_decode(&f, &d), PA_OK);
+    if (d.kind == PA_K_HEARTBEAT) {
+      ++heartbeats;
+      EXPECT_EQ(static_cast<uint32_t>(d.f[PA_HEARTBEAT_LAYOUT_HASH]), PA_LAYOUT_HASH);
+    }
+    if (d.kind == PA_K_FEEDBACK && d.node == 2) {
+      got_fb = true;
+      EXPECT_NEAR(d.f[PA_FEEDBACK_POSITION] / 65536.0, 0.75, 0.01);
+      EXPECT_EQ(d.f[PA_FEEDBACK_TARGET], 32768 + 16384);
+      EXPECT_TRUE(d.f[PA_FEEDBACK_FLAGS] & PA_FLAG_HOMED);
+    }
+  }
+  EXPECT_TRUE(got_fb);
+  EXPECT_GE(heartbeats, 4);  // every module about once a second
+  hil.with([](SimArray& a) {
+    EXPECT_NEAR(a.module(1).actuator().position_mm(), 52.5, 0.7);
+    EXPECT_NEAR(a.module(0).actuator().position_mm(), 35.0, 0.7);
+  });
+}
+
+TEST(VcanSimHil, DaemonPlanDrivesTheSimulatedModules) {
+  const std::string why = unavailable();
+  if (!why.empty()) GTEST_SKIP() << why;
+  HilArray hil(2, 2, true);
+  Daemon d(2, 2);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // homing, daemon start
+  ASSERT_TRUE(d.alive());
+  pa_msg t{};
+  t.kind = PA_K_T_DCT1D;
+  t.replace = 1;
+  t.f[PA_T_DCT1D_A] = 4096;  // a_0: every module +0.25 stroke
+  d.publish(plan_of({t}, 1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  hil.with([](SimArray& a) {
+    for (int n = 0; n < a.size(); ++n) {
+      EXPECT_EQ(a.module(n).target_hu(), 32768 + 16384) << n;
+      EXPECT_NEAR(a.module(n).actuator().position_mm(), 52.5, 0.7) << n;
+    }
+  });
+}
+
+// Paper Fig. 4 on vcan: the daemon sends the refresh stream, the simulated modules' computed
+// inputs change (first-to-last) T_msg (N - 1) apart for setpoints and together for a term.
+TEST(VcanSimHil, BinaryRefreshDelayThroughTheDaemon) {
+  const std::string why = unavailable();
+  if (!why.empty()) GTEST_SKIP() << why;
+  const int N = 8;
+  HilArray hil(1, N, false);
+  std::vector<std::vector<int64_t>> ev(2);
+  hil.with([&](SimArray& a) {
+    a.watch = {0, N - 1};
+    a.on_target = [&](int n, int64_t t, uint16_t) { ev[n == 0 ? 0 : 1].push_back(t); };
+  });
+  Daemon d(1, N);
+  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  for (int method = 0; method < 2; ++method) {
+    std::vector<pa_msg> items;
+    for (int c = 0; c < 20; ++c) {
+      const int32_t v = c % 2 == 0 ? 16384 : 0;
+      for (int i = 0; i < N; ++i) {
+        pa_msg m{};
+        if (method == 0) {
+          m.kind = PA_K_SETPOINT;
+          m.node = static_cast<uint8_t>(i + 1);
+          m.f[PA_SETPOINT_VALUE] = v;
+        } else if (i == 0) {
+          m.kind = PA_K_T_DCT1D;  // one term, then N - 1 heartbeats keep the same rhythm
+          m.replace = 1;
+          m.f[PA_T_DCT1D_A] = v / 4;
+        } else {
+          m.kind = PA_K_CTL_HEARTBEAT;
+        }
+        items.push_back(m);
+      }
+    }
+    hil.with([&](SimArray&) {
+      ev[0].clear();
+      ev[1].clear();
+    });
+    d.publish(plan_of(items, 10 + method));
+    // 20 x N frames at T_msg (or slower where the machine is slow): wait for all of them.
+    const auto deadline = Clock::now() + std::chrono::seconds(15);
+    for (bool done = false; !done && Clock::now() < deadline;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      hil.with([&](SimArray&) { done = ev[0].size() >= 20 && ev[1].size() >= 20; });
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    hil.with([&](SimArray&) {
+      ASSERT_EQ(ev[0].size(), 20u) << "method " << method;
+      ASSERT_EQ(ev[1].size(), 20u);
+      double mean = 0;
+      for (size_t k = 0; k < 20; ++k) mean += static_cast<double>(ev[1][k] - ev[0][k]) / 1e6;
+      mean /= 20;
+      // The period the daemon achieved (a TCG VM is slow): module 0 changes every N frames.
+      const double t_msg = static_cast<double>(ev[0][19] - ev[0][0]) / 1e6 / (19.0 * N);
+      const double expect = method == 0 ? t_msg * (N - 1) : 0.0;
+      std::printf(
+          "%s: first-to-last %.2f ms (predicted T_msg (N - 1) = %.2f ms, achieved "
+          "T_msg %.3f ms)\n",
+          method == 0 ? "sequential" : "broadcast", mean, expect, t_msg);
+      // Never faster than configured; slower where the machine is (TCG VM: ~7 ms).
+      EXPECT_GT(t_msg, 4.9);
+      // 5 % (the tolerance; the VM's period jitter) + one 1 ms HIL step.
+      EXPECT_NEAR(mean, expect, 0.05 * expect + 1.0);
+    });
+  }
+}
