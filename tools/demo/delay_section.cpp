@@ -1,0 +1,82 @@
+// Delay experiments of the demo, through the experiments library (firmware logic + motor model).
+#include "delay_section.hpp"
+
+#include <cmath>    // std::fabs
+#include <cstdio>   // std::printf
+#include <cstdlib>  // std::system
+#include <fstream>  // std::ofstream
+#include <vector>   // std::vector
+
+#include <nlohmann/json.hpp>  // nlohmann::json
+
+#include "pinarray/experiments/delay.hpp"  // run_delay_experiment, to_table, to_json
+
+namespace pinarray::demo {
+
+namespace ex = pinarray::experiments;
+
+namespace {
+
+constexpr double kPidPeriod = 0.016;  // the modules' control period (62.5 Hz)
+
+// Does one measured point agree with the paper's prediction?
+bool agrees(const ex::DelayPoint& p) {
+  if (!p.measured) return true;  // not measurable (documented in p.note), not a disagreement
+  if (p.kind == ex::DelayKind::Binary) {
+    if (p.method == ex::SendMethod::Broadcast) return std::fabs(p.tau_s) <= 0.001;
+    return std::fabs(p.tau_s - p.predicted_s) <= 0.05 * p.predicted_s + 0.001;
+  }
+  const double tau = p.tau_phase_s;
+  if (p.method == ex::SendMethod::Broadcast) return std::fabs(tau - p.predicted_s) <= kPidPeriod;
+  return std::fabs(tau - p.predicted_s) <= 0.05 * p.predicted_s;
+}
+
+}  // namespace
+
+bool run_delay_section(const std::string& out, bool quick) {
+  const ex::Progress progress = [](const std::string& what, int done, int total) {
+    if (done >= total) return;  // the closing "done" call
+    std::printf("      [%2d/%2d] %s\n", done + 1, total, what.c_str());
+    std::fflush(stdout);
+  };
+  nlohmann::json all = nlohmann::json::array();
+  bool ok = true;
+
+  ex::DelayOptions b;
+  b.kind = ex::DelayKind::Binary;
+  b.n_list = quick ? std::vector<int>{1, 4, 16} : std::vector<int>{1, 2, 4, 6, 8, 10, 12, 14, 16};
+  b.t_msg_s = quick ? std::vector<double>{0.005, 0.020} : std::vector<double>{0.005, 0.010, 0.015, 0.020};
+  if (quick) b.cycles = 6;
+  const ex::DelayResult rb = ex::run_delay_experiment(b, progress);
+  std::printf("\n%s\n", ex::to_table(rb).c_str());
+  all.push_back(ex::to_json(rb));
+
+  ex::DelayOptions w;
+  w.kind = ex::DelayKind::Wave;
+  w.n_list = quick ? std::vector<int>{2, 16} : std::vector<int>{2, 4, 8, 16, 64, 256, 1024, 4096};
+  w.t_msg_s = {0.005};
+  if (quick) w.windows = 3;
+  const ex::DelayResult rw = ex::run_delay_experiment(w, progress);
+  std::printf("\n%s\n", ex::to_table(rw).c_str());
+  all.push_back(ex::to_json(rw));
+
+  for (const ex::DelayResult* r : {&rb, &rw}) {
+    for (const ex::DelayPoint& p : r->points) {
+      if (!agrees(p)) {
+        ok = false;
+        std::printf("      differs: %s %s N=%d T_msg=%.0f ms tau %.4f s, predicted %.4f s\n",
+                    ex::kind_name(p.kind), ex::method_name(p.method), p.n, p.t_msg_s * 1e3,
+                    p.kind == ex::DelayKind::Wave ? p.tau_phase_s : p.tau_s, p.predicted_s);
+      }
+    }
+  }
+  const std::string js = out + "/delay.json";
+  std::ofstream(js) << all.dump(1);
+  const std::string cmd = std::string(PINARRAY_PYTHON_PATH) + " " + PINARRAY_DELAY_PLOT_SCRIPT +
+                          " " + js + " " + out + "/delay.png";
+  if (std::system(cmd.c_str()) != 0) std::printf("      (delay plot failed)\n");
+  std::printf("  figures: %s/delay.png, data: %s\n", out.c_str(), js.c_str());
+  return ok;
+}
+
+}  // namespace pinarray::demo
