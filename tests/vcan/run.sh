@@ -19,7 +19,7 @@ usage: tests/vcan/run.sh [--auto | --vm | --native] [--bench] [--shell] <build-d
 environment:
   PINARRAY_VCAN_TIMEOUT       whole VM run, seconds (default 900)
   PINARRAY_VCAN_TEST_TIMEOUT  one test program, seconds (default 300)
-  PINARRAY_VCAN_SMP / _MEM    VM cpus (2) and memory in MB (1024)
+  PINARRAY_VCAN_SMP / _MEM    VM cpus (1) and memory in MB (1024)
   PINARRAY_VCAN_KERNEL_PKG    kernel package (default: what linux-image-amd64 depends on)
   PINARRAY_VCAN_MODULES       extra kernel modules to load (e.g. "can-bcm can-gw")
   PINARRAY_VCAN_APPEND        extra kernel command line; PINARRAY_VCAN_QEMU_ARGS extra qemu options
@@ -35,7 +35,9 @@ HERE=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 CACHE=${PINARRAY_VCAN_CACHE:-$HERE/cache}
 VM_TIMEOUT=${PINARRAY_VCAN_TIMEOUT:-900}
 TEST_TIMEOUT=${PINARRAY_VCAN_TEST_TIMEOUT:-300}
-SMP=${PINARRAY_VCAN_SMP:-2}
+# One emulated CPU: on this 2-core machine a second vCPU made the run slower (46-49 s vs 38 s
+# for the same tests) and cross-CPU wake-ups ~50x later (docs/bench/vcan.md).
+SMP=${PINARRAY_VCAN_SMP:-1}
 MEM=${PINARRAY_VCAN_MEM:-1024}
 # can, can-raw, can-dev, vcan for SocketCAN; sch_tbf for tests that shape vcan's transmit queue
 # with tc to provoke ENOBUFS (vcan alone never fills one). Tests may ask for more through the
@@ -233,58 +235,107 @@ ensure_kernel() {
     fi
   fi
   KDIR=$CACHE/kernel/$pkg
-  local deb=""
+  DEB=""
   if [ "$(cat "$KDIR/format" 2>/dev/null)" != "$KERNEL_FORMAT" ]; then
-    deb=$(fetch_deb "$pkg") || exit 1
-    note "extracting the kernel from $(basename "$deb")"
+    DEB=$(fetch_deb "$pkg") || exit 1
+    note "extracting the kernel from $(basename "$DEB")"
     local tmp=$CACHE/kernel/.extract.$$ vmlinuz
     rm -rf "$tmp" "$KDIR"
     mkdir -p "$tmp/x" "$tmp/modules"
-    dpkg-deb -c "$deb" | awk '{print $NF}' >"$tmp/contents"
-    vmlinuz=$(grep -m1 '^\./boot/vmlinuz-' "$tmp/contents") || die "$deb has no /boot/vmlinuz-*"
+    dpkg-deb -c "$DEB" | awk '{print $NF}' >"$tmp/contents"
+    vmlinuz=$(grep -m1 '^\./boot/vmlinuz-' "$tmp/contents") || die "$DEB has no /boot/vmlinuz-*"
     echo "${vmlinuz#./boot/vmlinuz-}" >"$tmp/kver"
-    dpkg-deb --fsys-tarfile "$deb" | tar -x -C "$tmp/x" "$vmlinuz" || die "extracting $vmlinuz"
+    # The wanted modules come out in the same pass (each pass decompresses the whole package).
+    local -a paths=()
+    local n path
+    for n in $MODULES; do
+      path=$(ko_path "$n" "$tmp/contents") && paths+=("$path")
+    done
+    dpkg-deb --fsys-tarfile "$DEB" | tar -x -C "$tmp/x" "$vmlinuz" "${paths[@]}" ||
+      die "extracting $vmlinuz ${paths[*]}"
     mv "$tmp/x/$vmlinuz" "$tmp/vmlinuz"
+    for path in "${paths[@]}"; do install_ko "$tmp/x/$path" "$tmp/modules"; done
     rm -rf "$tmp/x"
     extract_vmlinux "$tmp/vmlinuz" "$tmp/vmlinux" || note "no PVH vmlinux in $vmlinuz; booting the bzImage"
     echo "$KERNEL_FORMAT" >"$tmp/format"
     mv "$tmp" "$KDIR"
   fi
   ln -sfn "$pkg" "$CACHE/kernel/current"
-
-  # The wanted modules and their dependencies, depth first: the insmod order.
+  fetch_modules
+  # The insmod order: dependencies first (depth first over .modinfo's depends=).
   declare -A seen=()
   MODULE_ORDER=()
   local m
-  for m in $MODULES; do add_module "$m"; done
+  for m in $MODULES; do order_module "$m"; done
 }
 
-add_module() { # <name>, with ensure_kernel's $KDIR, $deb, seen, MODULE_ORDER
-  local name=$1 alt file path d
+ko_path() { # <module name> <package file list>: the module's path in the package
+  local alt
+  alt=$(tr '_-' '-_' <<<"$1")
+  grep -m1 -E "/kernel/.*/($1|$alt)\.ko(\.xz|\.zst|\.gz)?$" "$2"
+}
+
+install_ko() { # <extracted .ko[.xz|.zst|.gz]> <modules folder>: uncompressed, under its name
+  local f
+  f=$(basename "$1")
+  f=$2/${f%.ko*}.ko
+  case "$1" in
+    *.xz) xz -dc "$1" >"$f.tmp" ;;
+    *.zst) zstd -qdc "$1" >"$f.tmp" ;;
+    *.gz) gzip -dc "$1" >"$f.tmp" ;;
+    *) cp "$1" "$f.tmp" ;;
+  esac
+  mv "$f.tmp" "$f"
+}
+
+cached_ko() { # <module name>: its cached file (can-raw and can_raw name the same module)
+  local d
+  for d in "$1" "$(tr '_-' '-_' <<<"$1")"; do
+    [ -f "$KDIR/modules/$d.ko" ] && echo "$KDIR/modules/$d.ko" && return 0
+  done
+  return 1
+}
+
+# Every module of the closure of $MODULES into $KDIR/modules: one more pass over the package per
+# dependency level with something missing (none usually: the first extraction took $MODULES,
+# and their dependencies are among them).
+fetch_modules() {
+  local -a level=($MODULES) next paths
+  local -A visited=()
+  local n f path tmp
+  while [ ${#level[@]} -gt 0 ]; do
+    paths=()
+    for n in "${level[@]}"; do
+      cached_ko "$n" >/dev/null && continue
+      path=$(ko_path "$n" "$KDIR/contents") || die "module $n is not in the kernel package $(basename "$KDIR")"
+      paths+=("$path")
+    done
+    if [ ${#paths[@]} -gt 0 ]; then
+      [ -n "$DEB" ] || DEB=$(fetch_deb "$(basename "$KDIR")") || exit 1
+      tmp=$KDIR/.extract.$$
+      mkdir -p "$tmp"
+      dpkg-deb --fsys-tarfile "$DEB" | tar -x -C "$tmp" "${paths[@]}" || die "extracting ${paths[*]}"
+      for path in "${paths[@]}"; do install_ko "$tmp/$path" "$KDIR/modules"; done
+      rm -rf "$tmp"
+    fi
+    next=()
+    for n in "${level[@]}"; do
+      [ -z "${visited[$n]:-}" ] || continue
+      visited[$n]=1
+      f=$(cached_ko "$n") || die "module $n missing after extraction"
+      next+=($(ko_depends "$f"))
+    done
+    level=("${next[@]}")
+  done
+}
+
+order_module() { # <name>: dependencies first; uses ensure_kernel's seen and MODULE_ORDER
+  local name=$1 alt file d
   alt=$(tr '_-' '-_' <<<"$name")
   [ -n "${seen[$name]:-}" ] || [ -n "${seen[$alt]:-}" ] && return
   seen[$name]=1
-  file=""
-  for d in "$name" "$alt"; do [ -f "$KDIR/modules/$d.ko" ] && file=$KDIR/modules/$d.ko && break; done
-  if [ -z "$file" ]; then
-    path=$(grep -m1 -E "/kernel/.*/($name|$alt)\.ko(\.xz|\.zst|\.gz)?$" "$KDIR/contents") ||
-      die "module $name is not in the kernel package"
-    [ -n "$deb" ] || deb=$(fetch_deb "$(basename "$KDIR")") || exit 1
-    local tmp=$KDIR/.extract.$$
-    mkdir -p "$tmp"
-    dpkg-deb --fsys-tarfile "$deb" | tar -x -C "$tmp" "$path" || die "extracting $path"
-    file=$(basename "$path")
-    file=$KDIR/modules/${file%.ko*}.ko
-    case "$path" in
-      *.xz) xz -dc "$tmp/$path" >"$file.tmp" ;;
-      *.zst) zstd -qdc "$tmp/$path" >"$file.tmp" ;;
-      *.gz) gzip -dc "$tmp/$path" >"$file.tmp" ;;
-      *) cp "$tmp/$path" "$file.tmp" ;;
-    esac
-    mv "$file.tmp" "$file"
-    rm -rf "$tmp"
-  fi
-  for d in $(ko_depends "$file"); do add_module "$d"; done
+  file=$(cached_ko "$name") || die "module $name is not cached"
+  for d in $(ko_depends "$file"); do order_module "$d"; done
   MODULE_ORDER+=("$(basename "$file")")
 }
 
