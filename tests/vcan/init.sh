@@ -52,6 +52,7 @@ fi
 echo "vcan: done at $(cut -d' ' -f1 /proc/uptime) s uptime"
 if [ "$SHELL_AFTER" = 1 ]; then
   echo "vcan: shell (exit or Ctrl-D powers off)"
-  setsid cttyhack busybox sh -l # busybox ash: line editing
+  # dash, not busybox ash: ash would run its own ip applet instead of iproute2's.
+  PS1='vcan-vm# ' setsid cttyhack /usr/bin/dash -i # a path: busybox would exec its own sh
 fi
 halt_vm

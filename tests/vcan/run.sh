@@ -36,16 +36,21 @@ CACHE=${PINARRAY_VCAN_CACHE:-$HERE/cache}
 VM_TIMEOUT=${PINARRAY_VCAN_TIMEOUT:-900}
 TEST_TIMEOUT=${PINARRAY_VCAN_TEST_TIMEOUT:-300}
 # One emulated CPU: on this 2-core machine a second vCPU made the run slower (46-49 s vs 38 s
-# for the same tests) and cross-CPU wake-ups ~50x later (docs/bench/vcan.md).
+# for the same tests) and cross-thread wake-ups ~100x later (docs/bench/vcan.md).
 SMP=${PINARRAY_VCAN_SMP:-1}
 MEM=${PINARRAY_VCAN_MEM:-1024}
 # can, can-raw, can-dev, vcan for SocketCAN; sch_tbf for tests that shape vcan's transmit queue
 # with tc to provoke ENOBUFS (vcan alone never fills one). Tests may ask for more through the
 # CMake property PINARRAY_VCAN_MODULES (<build>/tests/vcan/vcan_modules.txt).
 MODULES="can can-raw can-dev vcan sch_tbf ${PINARRAY_VCAN_MODULES:-}"
+# Host programs copied into the VM as they are: can-utils, and the real version of every busybox
+# applet that runs another program by name (Debian's static busybox prefers its own applets, so
+# its `timeout 5 ip link …` or `setsid tc …` would run busybox's ip and tc).
+HOST_TOOLS="candump cansend cangen canplayer canbusload cansniffer cansequence
+  timeout env nice nohup chroot setsid taskset chrt ionice flock xargs find"
 # Bump when the layout of the cached kernel or base initramfs changes.
 KERNEL_FORMAT=2
-BASE_FORMAT=2
+BASE_FORMAT=3
 
 mode=auto bench=0 shell_after=0 build=""
 while [ $# -gt 0 ]; do
@@ -397,7 +402,7 @@ ensure_base() {
   local -a tools=("$busybox" "$dash" "$ip")
   [ -n "$tc" ] && tools+=("$tc")
   local t
-  for t in candump cansend cangen canplayer canbusload cansniffer cansequence; do
+  for t in $HOST_TOOLS; do
     command -v "$t" >/dev/null && tools+=("$(readlink -f "$(command -v "$t")")")
   done
   local -a libs=()
@@ -431,10 +436,10 @@ ensure_base() {
   ln -s dash "$root/usr/bin/sh"
   put "$root" "$ip" /usr/sbin/ip
   [ -n "$tc" ] && put "$root" "$tc" /usr/sbin/tc
-  for t in candump cansend cangen canplayer canbusload cansniffer cansequence; do
-    command -v "$t" >/dev/null && put "$root" "$(command -v "$t")" "/usr/bin/$t"
+  for t in $HOST_TOOLS; do
+    command -v "$t" >/dev/null && put "$root" "$(command -v "$t")"
   done
-  # busybox applets where no real tool sits (never over ip or tc).
+  # busybox applets where no real tool sits (never over ip, tc or the tools above).
   local a
   for a in $("$busybox" --list-full); do
     case "$a" in */*) a=/usr/${a#usr/} ;; *) continue ;; esac # not linuxrc
