@@ -281,6 +281,13 @@ static uint32_t pa_fnv_u32(uint32_t h, uint32_t v) {
   return pa_fnv_bytes(h, b, 4);
 }
 
+/* A field's scale as round(scale * 2^40), 64 bits: a change of units changes the hash too. */
+static uint32_t pa_fnv_scale(uint32_t h, double scale) {
+  const uint64_t q = (uint64_t)(scale * 1099511627776.0 + 0.5);
+  h = pa_fnv_u32(h, (uint32_t)q);
+  return pa_fnv_u32(h, (uint32_t)(q >> 32));
+}
+
 uint32_t pa_layout_hash(void) {
   uint32_t h = 2166136261u;
 #define PA_X_HK(k, fc, op, dlc, doc)              \
@@ -294,7 +301,9 @@ uint32_t pa_layout_hash(void) {
   h = pa_fnv_u32(h, (uint32_t)(w));                   \
   h = pa_fnv_u32(h, (uint32_t)(g));                   \
   h = pa_fnv_u32(h, (uint32_t)(lo));                  \
-  h = pa_fnv_u32(h, (uint32_t)(hi));
+  h = pa_fnv_u32(h, (uint32_t)(hi));                  \
+  h = pa_fnv_scale(h, sc);                            \
+  h = pa_fnv_str(h, u);
   PA_KINDS(PA_X_HK)
   PA_FIELDS(PA_X_HF)
 #undef PA_X_HK

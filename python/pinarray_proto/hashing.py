@@ -22,7 +22,8 @@ def _u32(h, v):
 
 def layout_hash(layout):
     """FNV-1a 32 over every kind (name, fc, op, dlc), then every field (KIND.NAME, start, width,
-    signed, lo, hi), in header order: the sequence pa_layout_hash() hashes."""
+    signed, lo, hi, round(scale * 2^40) as 64 bits, unit), in header order: the sequence
+    pa_layout_hash() hashes."""
     h = FNV_OFFSET
     for k in layout.kinds:
         h = _str(h, k.name)
@@ -33,6 +34,10 @@ def layout_hash(layout):
             h = _str(h, "%s.%s" % (k.name, f.name))
             for v in (f.start, f.width, int(f.signed), f.lo, f.hi):
                 h = _u32(h, v)
+            q = int(f.scale * 2.0 ** 40 + 0.5)  # the same double arithmetic as pa_fnv_scale()
+            h = _u32(h, q & 0xFFFFFFFF)
+            h = _u32(h, q >> 32)
+            h = _str(h, f.unit)
     return h
 
 

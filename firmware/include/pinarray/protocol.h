@@ -30,8 +30,9 @@ extern "C" {
 
 /* Bumped on any change of PA_KINDS or PA_FIELDS_*; modules report both in their heartbeat. */
 #define PA_PROTOCOL_VERSION 1
-/* FNV-1a 32 over the layout tables (see pa_layout_hash()); a test fails if it is stale. */
-#define PA_LAYOUT_HASH 0x6cff5b88u
+/* FNV-1a 32 over the layout tables, scales and units included (pa_layout_hash()); a test
+ * fails if it is stale. */
+#define PA_LAYOUT_HASH 0x2540c443u
 
 /* Physical units. One height unit (hu) is 2^-16 of the full stroke (70 mm -> 1.07 um). */
 #define PA_HU_PER_STROKE 65536L
