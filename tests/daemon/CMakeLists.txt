@@ -82,7 +82,7 @@ target_compile_definitions(vcan_enobufs PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pin
 add_dependencies(vcan_enobufs pinarrayd)
 gtest_discover_tests(vcan_enobufs TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30
                      PROPERTIES RESOURCE_LOCK vcan LABELS vcan)
-option(PINARRAY_VCAN_TBF "the vcan VM loads sch_tbf: run the daemon's ENOBUFS flood there" OFF)
+option(PINARRAY_VCAN_TBF "the vcan VM loads sch_tbf: run the daemon's ENOBUFS flood there" ON)
 if(PINARRAY_VCAN_TBF)
   pinarray_vcan_test(vcan_enobufs)
 endif()

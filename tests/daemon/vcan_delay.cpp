@@ -109,8 +109,12 @@ TEST(VcanDelay, SequentialGrowsAsTmsgTimesNMinusOneBroadcastStaysZero) {
           EXPECT_EQ(delay, 0.0) << "one frame reaches every module at once";
         } else {
           const double tm = pt.t * 1e3;
-          if (run_misses == 0) {  // the paper's relation, tight
-            EXPECT_NEAR(delay, expect, tm * 0.25 + 0.5) << "N " << n << " T " << pt.t;
+          if (run_misses == 0) {
+            // The paper's relation. With no counted miss every frame left within one period of
+            // its absolute deadline, so the first-to-last span is within one T_msg of T_msg (N-1);
+            // a tighter bound would measure the host's timer jitter (about 4 ms at p99 in the
+            // TCG VM), not the daemon.
+            EXPECT_NEAR(delay, expect, tm + 1.0) << "N " << n << " T " << pt.t;  // + send path
           } else {
             // A late first frame shortens the span by < T; a re-anchor after m counted misses
             // shifts the rest by < (m + 1) T: never faster than T_msg, slower only by misses.
