@@ -29,3 +29,7 @@ endif()
 add_test(NAME install_tree
          COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_BINARY_DIR}/install-test
                  "-DEXPECT=${PINARRAY_INSTALL_EXPECT}" -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.cmake)
+
+# One .clang-format for all C and C++ (run `clang-format -i` on a file to fix it).
+add_test(NAME clang_format COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/format/check_format.sh
+                                   ${PROJECT_SOURCE_DIR})

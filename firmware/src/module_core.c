@@ -152,8 +152,7 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
     case PA_K_CFG_ASSIGN:
       if (m->node != PA_NODE_ALL || (uint32_t)m->f[PA_CFG_ASSIGN_UID] != c->uid) return 0;
       if (pa_core_set_geometry(c, (uint8_t)m->f[PA_CFG_ASSIGN_COL],
-                               (uint8_t)m->f[PA_CFG_ASSIGN_ROW], c->geom.cols,
-                               c->geom.rows) != 0) {
+                               (uint8_t)m->f[PA_CFG_ASSIGN_ROW], c->geom.cols, c->geom.rows) != 0) {
         /* Coordinates outside the present array size: take them with a grown array. */
         uint16_t cols = (uint16_t)(m->f[PA_CFG_ASSIGN_COL] + 1);
         uint16_t rows = (uint16_t)(m->f[PA_CFG_ASSIGN_ROW] + 1);

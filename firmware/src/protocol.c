@@ -16,15 +16,14 @@ typedef struct {
 } pa_kind_info;
 
 #define PA_X_INFO(k, fc, op, dlc, doc) {(uint8_t)(fc), (uint8_t)(op), (uint8_t)(dlc)},
-static const pa_kind_info pa_kinds[PA_K_COUNT] PA_ROM = {{0xFF, 0xFF, 0xFF},
-                                                          PA_KINDS(PA_X_INFO)};
+static const pa_kind_info pa_kinds[PA_K_COUNT] PA_ROM = {{0xFF, 0xFF, 0xFF}, PA_KINDS(PA_X_INFO)};
 #undef PA_X_INFO
 
 /* Bits of data byte b inside the field [s, s + w). Constant-folded into the mask table. */
-#define PA_BM(s, w, b)                                                       \
-  (((s) + (w) <= (b)*8 || (s) >= (b)*8 + 8)                                 \
-       ? 0u                                                                  \
-       : ((0xFFu << ((s) > (b)*8 ? (s) - (b)*8 : 0)) &                       \
+#define PA_BM(s, w, b)                                                        \
+  (((s) + (w) <= (b)*8 || (s) >= (b)*8 + 8)                                   \
+       ? 0u                                                                   \
+       : ((0xFFu << ((s) > (b)*8 ? (s) - (b)*8 : 0)) &                        \
           (0xFFu >> ((s) + (w) < (b)*8 + 8 ? (b)*8 + 8 - ((s) + (w)) : 0))) & \
              0xFFu)
 #define PA_XBM0(k, n, s, w, g, lo, hi, sc, u, d) | PA_BM(s, w, 0)
@@ -92,32 +91,32 @@ static inline int32_t pa_field_value(uint32_t bits, uint8_t width, uint8_t sgn) 
 /* Unsigned fields 32 bits wide are bit patterns: full range, never clamped or rejected. */
 #define PA_FULL32(w, g) ((w) >= 32 && !(g))
 /* A field whose range is everything its bits can hold needs no check (folds to 1). */
-#define PA_NATURAL(w, g, lo, hi)                                                   \
+#define PA_NATURAL(w, g, lo, hi)                                                           \
   ((g) ? ((long long)(lo) == -(1ll << ((w)-1)) && (long long)(hi) == (1ll << ((w)-1)) - 1) \
        : ((long long)(lo) == 0 && (long long)(hi) == (1ll << (w)) - 1))
 #define PA_IN_RANGE(v, w, g, lo, hi) \
   (PA_FULL32(w, g) || PA_NATURAL(w, g, lo, hi) || ((v) >= (int32_t)(lo) && (v) <= (int32_t)(hi)))
 
-#define PA_X_GET(k, name, s, w, g, lo, hi, sc, u, doc)                        \
+#define PA_X_GET(k, name, s, w, g, lo, hi, sc, u, doc)                       \
   m->f[PA_##k##_##name] = pa_field_value(pa_get_bits(fr->data, s, w), w, g); \
   if (!PA_IN_RANGE(m->f[PA_##k##_##name], w, g, lo, hi)) bad = 1;
 /* Reserved bits of byte b of kind k: constant masks from the field table. */
 #define PA_RSV(d, k, fc, X, b) ((d)[b] & (uint8_t) ~(uint8_t)(0u X(fc) PA_FIELDS_##k(PA_XBM##b)))
 #define PA_NOOP(fc) | 0u
-#define PA_X_DECODE_CASE(k, fc, op, dlc, doc)                                                  \
-  case PA_K_##k:                                                                               \
-    if (PA_RSV(fr->data, k, fc, PA_OPBYTE_OR, 0) | PA_RSV(fr->data, k, fc, PA_NOOP, 1) |        \
-        PA_RSV(fr->data, k, fc, PA_NOOP, 2) | PA_RSV(fr->data, k, fc, PA_NOOP, 3) |             \
-        PA_RSV(fr->data, k, fc, PA_NOOP, 4) | PA_RSV(fr->data, k, fc, PA_NOOP, 5) |             \
-        PA_RSV(fr->data, k, fc, PA_NOOP, 6) | PA_RSV(fr->data, k, fc, PA_NOOP, 7)) {            \
-      return pa_reject(m, PA_ERR_RESERVED);                                                    \
-    }                                                                                          \
-    PA_FIELDS_##k(PA_X_GET) for (i = PA_##k##_NFIELDS; i < PA_MAX_FIELDS; ++i) m->f[i] = 0;    \
+#define PA_X_DECODE_CASE(k, fc, op, dlc, doc)                                               \
+  case PA_K_##k:                                                                            \
+    if (PA_RSV(fr->data, k, fc, PA_OPBYTE_OR, 0) | PA_RSV(fr->data, k, fc, PA_NOOP, 1) |    \
+        PA_RSV(fr->data, k, fc, PA_NOOP, 2) | PA_RSV(fr->data, k, fc, PA_NOOP, 3) |         \
+        PA_RSV(fr->data, k, fc, PA_NOOP, 4) | PA_RSV(fr->data, k, fc, PA_NOOP, 5) |         \
+        PA_RSV(fr->data, k, fc, PA_NOOP, 6) | PA_RSV(fr->data, k, fc, PA_NOOP, 7)) {        \
+      return pa_reject(m, PA_ERR_RESERVED);                                                 \
+    }                                                                                       \
+    PA_FIELDS_##k(PA_X_GET) for (i = PA_##k##_NFIELDS; i < PA_MAX_FIELDS; ++i) m->f[i] = 0; \
     break;
 
 /* (function code, opcode/form) -> kind: a switch the compiler turns into a jump table or a
  * binary search, so the AVR RX path does not scan the kind table. */
-#define PA_X_CASE(k, fc, op, dlc, doc) \
+#define PA_X_CASE(k, fc, op, dlc, doc)                   \
   case (((unsigned)(fc) << 8) | ((unsigned)(op)&0xFFu)): \
     return PA_K_##k;
 static uint8_t pa_find_kind(uint8_t fc, uint8_t op) {
@@ -181,25 +180,25 @@ int pa_decode(const pa_frame* fr, pa_msg* m) {
   }
   dlc = PA_ROM_BYTE(&pa_kinds[kind].dlc);
   if (dlc != 0xFFu && fr->dlc != dlc) return pa_reject(m, PA_ERR_DLC);
-  switch (kind) { PA_KINDS(PA_X_DECODE_CASE) default: break; }
+  switch (kind) { PA_KINDS(PA_X_DECODE_CASE) default : break; }
   if (bad) return pa_reject(m, PA_ERR_RANGE);
   m->kind = kind;
   return PA_OK;
 }
 
-#define PA_X_PUT(k, name, s, w, g, lo, hi, sc, u, doc)                        \
-  {                                                                           \
-    int32_t v = m->f[PA_##k##_##name];                                        \
-    if (!PA_FULL32(w, g)) {                                                   \
-      if (v < (int32_t)(lo)) {                                                \
-        v = (int32_t)(lo);                                                    \
-        clamp |= (uint8_t)(1u << PA_##k##_##name);                            \
-      } else if (v > (int32_t)(hi)) {                                         \
-        v = (int32_t)(hi);                                                    \
-        clamp |= (uint8_t)(1u << PA_##k##_##name);                            \
-      }                                                                       \
-    }                                                                         \
-    pa_put_bits(fr->data, s, w, (uint32_t)v);                                 \
+#define PA_X_PUT(k, name, s, w, g, lo, hi, sc, u, doc) \
+  {                                                    \
+    int32_t v = m->f[PA_##k##_##name];                 \
+    if (!PA_FULL32(w, g)) {                            \
+      if (v < (int32_t)(lo)) {                         \
+        v = (int32_t)(lo);                             \
+        clamp |= (uint8_t)(1u << PA_##k##_##name);     \
+      } else if (v > (int32_t)(hi)) {                  \
+        v = (int32_t)(hi);                             \
+        clamp |= (uint8_t)(1u << PA_##k##_##name);     \
+      }                                                \
+    }                                                  \
+    pa_put_bits(fr->data, s, w, (uint32_t)v);          \
   }
 #define PA_X_ENCODE_CASE(k, fc, op, dlc, doc) \
   case PA_K_##k:                              \
@@ -222,12 +221,12 @@ int pa_encode(const pa_msg* m, pa_frame* fr, uint8_t* clamped) {
   }
   fr->dlc = (uint8_t)(dlc == 0xFFu ? 0u : dlc);
   if (fc == PA_FC_CONTROL || fc == PA_FC_CONFIG) fr->data[0] = op;
-  switch (m->kind) { PA_KINDS(PA_X_ENCODE_CASE) default: break; }
+  switch (m->kind) { PA_KINDS(PA_X_ENCODE_CASE) default : break; }
   if (clamped) *clamped = clamp;
   return clamp ? PA_SATURATED : PA_OK;
 }
 
-#define PA_X_NF(k, fc, op, dlc, doc) (uint8_t)PA_##k##_NFIELDS,
+#define PA_X_NF(k, fc, op, dlc, doc) (uint8_t) PA_##k##_NFIELDS,
 static const uint8_t pa_nfields[PA_K_COUNT] PA_ROM = {0, PA_KINDS(PA_X_NF)};
 #undef PA_X_NF
 
@@ -246,16 +245,26 @@ const char* pa_kind_name(uint8_t kind) {
 
 const char* pa_status_name(int status) {
   switch (status) {
-    case PA_OK: return "ok";
-    case PA_SATURATED: return "saturated";
-    case PA_ERR_ID: return "unknown identifier";
-    case PA_ERR_DLC: return "wrong data length";
-    case PA_ERR_OPCODE: return "unknown opcode";
-    case PA_ERR_RESERVED: return "reserved bit set";
-    case PA_ERR_RANGE: return "field out of range";
-    case PA_ERR_KIND: return "invalid kind or node";
-    case PA_ERR_DIRECTION: return "wrong direction";
-    default: return "unknown status";
+    case PA_OK:
+      return "ok";
+    case PA_SATURATED:
+      return "saturated";
+    case PA_ERR_ID:
+      return "unknown identifier";
+    case PA_ERR_DLC:
+      return "wrong data length";
+    case PA_ERR_OPCODE:
+      return "unknown opcode";
+    case PA_ERR_RESERVED:
+      return "reserved bit set";
+    case PA_ERR_RANGE:
+      return "field out of range";
+    case PA_ERR_KIND:
+      return "invalid kind or node";
+    case PA_ERR_DIRECTION:
+      return "wrong direction";
+    default:
+      return "unknown status";
   }
 }
 
@@ -290,10 +299,10 @@ static uint32_t pa_fnv_scale(uint32_t h, double scale) {
 
 uint32_t pa_layout_hash(void) {
   uint32_t h = 2166136261u;
-#define PA_X_HK(k, fc, op, dlc, doc)              \
-  h = pa_fnv_str(h, #k);                          \
-  h = pa_fnv_u32(h, (uint32_t)(fc));              \
-  h = pa_fnv_u32(h, (uint32_t)(int32_t)(op));     \
+#define PA_X_HK(k, fc, op, dlc, doc)          \
+  h = pa_fnv_str(h, #k);                      \
+  h = pa_fnv_u32(h, (uint32_t)(fc));          \
+  h = pa_fnv_u32(h, (uint32_t)(int32_t)(op)); \
   h = pa_fnv_u32(h, (uint32_t)(int32_t)(dlc));
 #define PA_X_HF(k, name, s, w, g, lo, hi, sc, u, doc) \
   h = pa_fnv_str(h, #k "." #name);                    \

@@ -1,6 +1,6 @@
 /* Fixed-point evaluation of every broadcast term form at one module (shared host/AVR code). */
 #include "pinarray/term_eval.h" /* pa_geom, pa_eval, pa_cos_q15, pa_gauss_q15 */
-#include "term_tables.h"         /* pa_cos_table, pa_gauss_table, PA_ROM_I16 */
+#include "term_tables.h"        /* pa_cos_table, pa_gauss_table, PA_ROM_I16 */
 
 /* floor(num * 2^32 / den + 1/2) mod 2^32 for num < den <= 2^24, by long division: the AVR has
  * no divider and this runs only when the geometry is configured. */
@@ -67,11 +67,15 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
 /* Widening 16x16 products: written so avr-gcc picks its 16x16->32 helpers, not __mulsi3. */
 /* Out of line on purpose: inlined, avr-gcc loses that both operands are 16-bit and calls
  * __mulsi3 (32x32, about twice the cycles of its 16x16 helper). */
-PA_NOINLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) { return (uint32_t)a * (uint32_t)b; }
-PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) { return (int32_t)a * (int32_t)b; }
+PA_NOINLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) {
+  return (uint32_t)a * (uint32_t)b;
+}
+PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) {
+  return (int32_t)a * (int32_t)b;
+}
 
 /* floor(p / 2^k) for constant 8 < k < 16, from the 16-bit halves of p. */
-#define PA_ASR(p, k)                                                          \
+#define PA_ASR(p, k)                                                                      \
   ((int32_t)((uint32_t)(int32_t)(int16_t)(uint16_t)((uint32_t)(p) >> 16) << (16 - (k))) + \
    (int32_t)((uint16_t)(uint32_t)(p) >> (k)))
 
@@ -115,8 +119,12 @@ PA_INLINE int16_t pa_gauss_inl(uint32_t x) {
   return pa_gauss_at((uint16_t)((xh << 7) | (xl >> 9)), (uint8_t)(xl >> 1));
 }
 
-int16_t pa_cos_q15(uint32_t phase) { return pa_cos_inl(phase); }
-int16_t pa_gauss_q15(uint32_t x) { return pa_gauss_inl(x); }
+int16_t pa_cos_q15(uint32_t phase) {
+  return pa_cos_inl(phase);
+}
+int16_t pa_gauss_q15(uint32_t x) {
+  return pa_gauss_inl(x);
+}
 
 /* Q15 product, rounded. */
 PA_INLINE int16_t pa_mul_q15(int16_t a, int16_t b) {
@@ -173,9 +181,12 @@ PA_INLINE int16_t pa_gauss_q20(uint32_t x) {
 PA_INLINE int32_t pa_amp_cos(int16_t a, int16_t c, uint8_t log2w) {
   int32_t p = pa_muls16(a, c);
   switch (log2w) {
-    case 0: return PA_ASR(p + (int32_t)0x1000, 13);
-    case 1: return PA_ASR(p + (int32_t)0x0800, 12);
-    default: return PA_ASR(p + (int32_t)0x0400, 11);
+    case 0:
+      return PA_ASR(p + (int32_t)0x1000, 13);
+    case 1:
+      return PA_ASR(p + (int32_t)0x0800, 12);
+    default:
+      return PA_ASR(p + (int32_t)0x0400, 11);
   }
 }
 
@@ -185,7 +196,9 @@ PA_INLINE int32_t pa_amp_cos_env(int16_t a, int16_t c, int16_t g, uint8_t log2w)
 }
 
 /* |v| for |v| < 2^16. */
-PA_INLINE uint16_t pa_absu16(int32_t v) { return (uint16_t)(v < 0 ? -v : v); }
+PA_INLINE uint16_t pa_absu16(int32_t v) {
+  return (uint16_t)(v < 0 ? -v : v);
+}
 
 /* One function per form, so each saves only the registers it uses; fields are narrowed to
  * their real width before any multiply (an int32 x int32 product is a library call). */
@@ -231,10 +244,10 @@ PA_NOINLINE int32_t pa_eval_gabor2d(const pa_geom* g, const pa_msg* t) {
     uint8_t mant = (uint8_t)(32u + (w & 31u));
     uint8_t sh = (uint8_t)((w >> 5) + 4u);
     /* Distances in half modules (<= 1022) times the mantissa (< 64): below 2^16. */
-    uint16_t dx = (uint16_t)(pa_absu16(2 * (int16_t)g->x - (int16_t)t->f[PA_T_GABOR2D_PX]) *
-                             (uint16_t)mant);
-    uint16_t dy = (uint16_t)(pa_absu16(2 * (int16_t)g->y - (int16_t)t->f[PA_T_GABOR2D_PY]) *
-                             (uint16_t)mant);
+    uint16_t dx =
+        (uint16_t)(pa_absu16(2 * (int16_t)g->x - (int16_t)t->f[PA_T_GABOR2D_PX]) * (uint16_t)mant);
+    uint16_t dy =
+        (uint16_t)(pa_absu16(2 * (int16_t)g->y - (int16_t)t->f[PA_T_GABOR2D_PY]) * (uint16_t)mant);
     int16_t gx = pa_gauss_shl(dx, sh);
     int16_t gy;
     if (gx == 0) return 0;

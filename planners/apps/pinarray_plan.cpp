@@ -3,14 +3,14 @@
 #include <sys/wait.h>  // WEXITSTATUS
 #include <unistd.h>    // getpid
 
-#include <atomic>      // std::atomic
-#include <chrono>      // std::chrono::steady_clock
-#include <csignal>     // std::signal
-#include <cstdio>      // std::fprintf
-#include <cstdlib>     // std::getenv, std::system
-#include <fstream>     // std::ofstream
-#include <iostream>    // std::cout
-#include <sstream>     // std::stringstream
+#include <atomic>    // std::atomic
+#include <chrono>    // std::chrono::steady_clock
+#include <csignal>   // std::signal
+#include <cstdio>    // std::fprintf
+#include <cstdlib>   // std::getenv, std::system
+#include <fstream>   // std::ofstream
+#include <iostream>  // std::cout
+#include <sstream>   // std::stringstream
 
 #include <CLI/CLI.hpp>  // CLI::App
 
@@ -58,8 +58,9 @@ int main(int argc, char** argv) {
   app.add_option("--normalization", norm_arg,
                  "paper: min..max -> -0.5..+0.5 stroke around the level; above: 0..+0.5; none")
       ->check(CLI::IsMember({"paper", "above", "none"}));
-  app.add_option("--method", method_arg,
-                 "comma list of sequential,dct1d,dct2d,mp,mp2d,omp,rbf,wave, or all (all but wave)");
+  app.add_option(
+      "--method", method_arg,
+      "comma list of sequential,dct1d,dct2d,mp,mp2d,omp,rbf,wave, or all (all but wave)");
   app.add_option("--terms", o.max_terms, "messages per method (0: the number of modules)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--target-error", o.target_error, "stop once the displayed error is <= this")
@@ -68,7 +69,8 @@ int main(int argc, char** argv) {
   app.add_option("--wave-period", o.wave_period_s, "traveling wave period T, s");
   app.add_option("--t-msg", o.t_msg_s, "message period of the wave stream, s");
   app.add_option("--wave-amplitude", o.wave_amplitude, "traveling wave amplitude, strokes");
-  app.add_option("--report", report, "json | table | none")->check(CLI::IsMember({"json", "table", "none"}));
+  app.add_option("--report", report, "json | table | none")
+      ->check(CLI::IsMember({"json", "table", "none"}));
   app.add_option("--plot", plot_path, "write error vs messages for all methods to this PNG");
   app.add_flag("--send", send, "publish the plan (one method) to the daemon over LCM");
   app.add_option("--display", display_arg, "progressive | latched (with --send)")
@@ -96,10 +98,12 @@ int main(int argc, char** argv) {
       lcm.handleTimeout(100);
       if (max_requests > 0 && svc.handled() + svc.rejected() >= max_requests) break;
       if (serve_seconds > 0 &&
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() > serve_seconds)
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() >
+              serve_seconds)
         break;
     }
-    std::fprintf(stderr, "pinarray-plan: %ld planned, %ld rejected\n", svc.handled(), svc.rejected());
+    std::fprintf(stderr, "pinarray-plan: %ld planned, %ld rejected\n", svc.handled(),
+                 svc.rejected());
     return 0;
   }
 
@@ -116,7 +120,9 @@ int main(int argc, char** argv) {
       z = pp::named_heights(shape_arg, rows, cols, seed);
     } else {
       std::ifstream probe(shape_arg);
-      if (!probe) throw std::invalid_argument("'" + shape_arg + "' is neither a shape name nor a readable file");
+      if (!probe)
+        throw std::invalid_argument("'" + shape_arg +
+                                    "' is neither a shape name nor a readable file");
       const std::string ext = shape_arg.size() > 4 ? shape_arg.substr(shape_arg.size() - 4) : "";
       if (ext == ".csv" || ext == ".txt") {
         int r = 0, c = 0;
@@ -141,7 +147,8 @@ int main(int argc, char** argv) {
       while (std::getline(ss, item, ',')) methods.push_back(pp::parse_method(item));
       if (methods.empty()) throw std::invalid_argument("no method given");
     }
-    if (send && methods.size() != 1) throw std::invalid_argument("--send needs exactly one --method");
+    if (send && methods.size() != 1)
+      throw std::invalid_argument("--send needs exactly one --method");
     for (pp::Method m : methods) plans.push_back(pp::plan(shape, m, o));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pinarray-plan: %s\n", e.what());
@@ -175,8 +182,9 @@ int main(int argc, char** argv) {
     try {
       const int8_t display = display_arg == "latched" ? pinarray::plan_t::DISPLAY_LATCHED
                                                       : pinarray::plan_t::DISPLAY_PROGRESSIVE;
-      const pinarray::plan_t msg = pp::to_lcm(plans[0], plan_id, display,
-                                              std::string("pinarray-plan ") + pp::method_name(plans[0].method));
+      const pinarray::plan_t msg =
+          pp::to_lcm(plans[0], plan_id, display,
+                     std::string("pinarray-plan ") + pp::method_name(plans[0].method));
       lcm::LCM lcm(lcm_url);
       if (!lcm.good()) throw std::runtime_error("LCM not available");
       if (lcm.publish(pp::kPlanChannel, &msg) != 0) throw std::runtime_error("LCM publish failed");

@@ -14,7 +14,8 @@ namespace pp = pinarray::planners;
 
 static Eigen::VectorXd random_shape(int rows, int cols) {
   return pp::normalize(pp::named_heights("random", rows, cols, 1), rows, cols,
-                       pp::Normalization::Paper).f;
+                       pp::Normalization::Paper)
+      .f;
 }
 
 static void BM_Dct2d(benchmark::State& st) {
@@ -72,17 +73,33 @@ static void BM_MpNextTerm(benchmark::State& st) {
       m2->subtract(rc, d.data());
     }
   }
-  st.counters["terms_per_s"] = benchmark::Counter(static_cast<double>(st.iterations()),
-                                                  benchmark::Counter::kIsRate);
+  st.counters["terms_per_s"] =
+      benchmark::Counter(static_cast<double>(st.iterations()), benchmark::Counter::kIsRate);
   st.counters["atoms"] = static_cast<double>(TwoD ? m2->atoms() : m1->atoms());
 }
 
 BENCHMARK(BM_Mp1dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Mp2dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
-BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
-BENCHMARK_TEMPLATE(BM_MpNextTerm, false, true)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
-BENCHMARK_TEMPLATE(BM_MpNextTerm, true, false)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
-BENCHMARK_TEMPLATE(BM_MpNextTerm, true, true)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)
+    ->Arg(4)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_MpNextTerm, false, true)
+    ->Arg(4)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_MpNextTerm, true, false)
+    ->Arg(4)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_MpNextTerm, true, true)
+    ->Arg(4)
+    ->Arg(64)
+    ->Arg(128)
+    ->Unit(benchmark::kMicrosecond);
 
 // A whole quantized plan (both runs, every frame checked, pa_eval at every touched module).
 static void BM_PlanQuantized(benchmark::State& st) {

@@ -33,9 +33,9 @@ Dct::Dct(int rows, int cols, bool two_d, bool measure) : impl_(new Impl) {
   impl_->in = fftw_alloc_real(static_cast<size_t>(impl_->n));
   impl_->out = fftw_alloc_real(static_cast<size_t>(impl_->n));
   const unsigned flags = measure ? FFTW_MEASURE : FFTW_ESTIMATE;
-  impl_->plan = two_d ? fftw_plan_r2r_2d(rows, cols, impl_->in, impl_->out, FFTW_REDFT10,
-                                         FFTW_REDFT10, flags)
-                      : fftw_plan_r2r_1d(impl_->n, impl_->in, impl_->out, FFTW_REDFT10, flags);
+  impl_->plan =
+      two_d ? fftw_plan_r2r_2d(rows, cols, impl_->in, impl_->out, FFTW_REDFT10, FFTW_REDFT10, flags)
+            : fftw_plan_r2r_1d(impl_->n, impl_->in, impl_->out, FFTW_REDFT10, flags);
 }
 
 Dct::~Dct() {
@@ -121,7 +121,9 @@ Plan plan_dct(const Shape& s, const Options& o, bool two_d) {
   std::vector<double> r(static_cast<size_t>(N));
   std::vector<int32_t> c;
   Eigen::VectorXd rv(N), ra(N);
-  const EvalFn eval = [&](const pa_msg& m, std::vector<int32_t>& out) { q.pred.eval_range(m, 0, N, out); };
+  const EvalFn eval = [&](const pa_msg& m, std::vector<int32_t>& out) {
+    q.pred.eval_range(m, 0, N, out);
+  };
   for (int k = 0; k < budget && !q.done(o); ++k) {
     for (int n = 0; n < N; ++n) r[static_cast<size_t>(n)] = q.residual_hu(n);
     int t;

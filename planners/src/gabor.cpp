@@ -8,7 +8,9 @@
 
 namespace pinarray::planners {
 
-static double wrap01(double t) { return t - std::floor(t); }
+static double wrap01(double t) {
+  return t - std::floor(t);
+}
 
 double gauss_pi(double d, double s) {
   if (!(s < kInf)) return 1.0;
@@ -84,8 +86,8 @@ void gabor2d_eval(const Gabor2D& g, const Rect& r, std::vector<double>& out) {
     const double ey = gauss_pi(y - g.py, g.s);
     for (int i = 0; i < r.w; ++i) {
       const int x = r.x0 + i;
-      out[static_cast<size_t>(j * r.w + i)] = g.a * gauss_pi(x - g.px, g.s) * ey *
-                                              std::cos(2 * kPi * (g.kx * x + g.ky * y + g.phi));
+      out[static_cast<size_t>(j * r.w + i)] =
+          g.a * gauss_pi(x - g.px, g.s) * ey * std::cos(2 * kPi * (g.kx * x + g.ky * y + g.phi));
     }
   }
 }

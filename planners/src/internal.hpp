@@ -4,9 +4,9 @@
 #include <cmath>   // std::sqrt
 #include <vector>  // std::vector
 
-#include "pinarray/planners/planner.hpp"  // Plan, Shape, Options
-#include "pinarray/planners/predict.hpp"  // Predictor
-#include "pinarray/planners/quantize.hpp" // check_frame
+#include "pinarray/planners/planner.hpp"   // Plan, Shape, Options
+#include "pinarray/planners/predict.hpp"   // Predictor
+#include "pinarray/planners/quantize.hpp"  // check_frame
 
 namespace pinarray::planners::detail {
 

@@ -119,8 +119,7 @@ void Mp1D::Impl::build() {
     for (int p = 0; p < N; p += b.hop) b.pos.push_back(p);
     b.win.resize(static_cast<size_t>(b.L));
     for (int m = 0; m < b.L; ++m)
-      b.win[static_cast<size_t>(m)] =
-          b.full ? gabor1d_env(s, b.h, m, N) : gauss_pi(m - b.h, s);
+      b.win[static_cast<size_t>(m)] = b.full ? gabor1d_env(s, b.h, m, N) : gauss_pi(m - b.h, s);
     std::vector<double> w2f(static_cast<size_t>(b.Lf), 0.0);
     b.S0 = 0;
     for (int m = 0; m < b.L; ++m) {
@@ -187,7 +186,8 @@ void Mp1D::Impl::window(Block& b, int i) {
     const cd* X = b.fft->out;
     for (int j = 0; j < nj; ++j) {
       const cd Q = b.tw[static_cast<size_t>(a1)] * X[j];
-      const cd Z = std::conj(b.W2[static_cast<size_t>((2 * j) % Lf)] * b.tw[static_cast<size_t>(a2)]);
+      const cd Z =
+          std::conj(b.W2[static_cast<size_t>((2 * j) % Lf)] * b.tw[static_cast<size_t>(a2)]);
       const double e = pair_energy(Q.real(), -Q.imag(), b.S0, Z);
       if (e > best) {
         best = e;
@@ -212,8 +212,12 @@ Mp1D::Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict) : impl_(new 
 }
 
 Mp1D::~Mp1D() = default;
-int Mp1D::size() const { return impl_->N; }
-const Eigen::VectorXd& Mp1D::residual() const { return impl_->r; }
+int Mp1D::size() const {
+  return impl_->N;
+}
+const Eigen::VectorXd& Mp1D::residual() const {
+  return impl_->r;
+}
 
 long Mp1D::atoms() const {
   long n = 0;
@@ -253,7 +257,8 @@ MpMatch Mp1D::match() const {
     if (!bb || b.maxE > bb->maxE) bb = &b;
   if (!bb || bb->maxE <= 0) return {};
   const int i = bb->maxI;
-  return fit(bb->s, bb->pos[static_cast<size_t>(i)], double(bb->bestJ[static_cast<size_t>(i)]) / bb->Lf);
+  return fit(bb->s, bb->pos[static_cast<size_t>(i)],
+             double(bb->bestJ[static_cast<size_t>(i)]) / bb->Lf);
 }
 
 MpMatch Mp1D::refine(const MpMatch& m0) const {
@@ -364,7 +369,8 @@ Plan plan_mp(const Shape& s, const Options& o) {
       }
       mp.subtract(sp.n0, d.data(), sp.len);
       p.errors.push_back(ef.f2 > 0 ? mp.residual().norm() / std::sqrt(ef.f2) : 0.0);
-      p.float_terms.push_back({PA_K_T_GABOR1D, {m.atom.a, m.atom.s, m.atom.p, m.atom.xi, m.atom.phi}});
+      p.float_terms.push_back(
+          {PA_K_T_GABOR1D, {m.atom.a, m.atom.s, m.atom.p, m.atom.xi, m.atom.phi}});
     }
   }
 
@@ -381,7 +387,8 @@ Plan plan_mp(const Shape& s, const Options& o) {
     if (m.energy <= 0) break;
     pa_msg msg = gabor1d_fields(m.atom, N);
     const Gabor1D gq = gabor1d_decoded(msg, N);
-    // The envelope support as the module computes it (positions rounded): one module more each side.
+    // The envelope support as the module computes it (positions rounded): one module more each
+    // side.
     Span sp = gabor1d_span(gq.s, gq.p, N);
     if (sp.len < N) {
       sp.n0 -= 1;

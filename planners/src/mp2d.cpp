@@ -92,8 +92,9 @@ struct Mp2D::Impl {
   void build() {
     std::vector<double> scales;
     // Default widest scale: a quarter of the array, at most 8 modules (then the cosines).
-    const double smax = dict.max_scale > 0 ? dict.max_scale
-                                           : std::max(dict.min_scale, std::min(std::max(rows, cols) / 4.0, 8.0));
+    const double smax = dict.max_scale > 0
+                            ? dict.max_scale
+                            : std::max(dict.min_scale, std::min(std::max(rows, cols) / 4.0, 8.0));
     for (double s = dict.min_scale; s <= smax * (1 + 1e-9); s *= 2) scales.push_back(s);
     if (dict.cosines) scales.push_back(kInf);
     for (double s : scales) {
@@ -204,7 +205,9 @@ Mp2D::Mp2D(const Eigen::VectorXd& signal, int rows, int cols, const MpDictionary
   impl_->all();
 }
 Mp2D::~Mp2D() = default;
-const Eigen::VectorXd& Mp2D::residual() const { return impl_->r; }
+const Eigen::VectorXd& Mp2D::residual() const {
+  return impl_->r;
+}
 void Mp2D::reset(const Eigen::VectorXd& residual) {
   impl_->r = residual;
   impl_->all();
@@ -304,8 +307,7 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
   for (int j = 0; j < rc.h; ++j)
     for (int i = 0; i < rc.w; ++i) {
       const int x = rc.x0 + i, y = rc.y0 + j;
-      if (x >= 0 && x < I.cols && y >= 0 && y < I.rows)
-        I.r(y * I.cols + x) -= delta[j * rc.w + i];
+      if (x >= 0 && x < I.cols && y >= 0 && y < I.rows) I.r(y * I.cols + x) -= delta[j * rc.w + i];
     }
   std::vector<int> tx, ty;
   for (auto& b : I.blocks) {
@@ -403,7 +405,8 @@ Plan plan_mp2d(const Shape& s, const Options& o) {
         eq.change(old, old - d[at]);
       }
     mp.subtract(rc, d.data());
-    q.push_rect(msg, rc.x0, rc.y0, rc.w, rc.h, c, eq.f2 > 0 ? mp.residual().norm() / std::sqrt(eq.f2) : 0.0);
+    q.push_rect(msg, rc.x0, rc.y0, rc.w, rc.h, c,
+                eq.f2 > 0 ? mp.residual().norm() / std::sqrt(eq.f2) : 0.0);
   }
   p.displayed_hu = q.pred.acc();
   align_curves(p);

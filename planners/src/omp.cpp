@@ -85,7 +85,8 @@ Plan plan_omp(const Shape& s, const Options& o) {
     B.col(B.cols() - 1) = col;
     Eigen::VectorXd c2 = ls_fit(B, s.f);
     if (c2.cwiseAbs().maxCoeff() > 1.99) {
-      const Eigen::VectorXd res0 = B.cols() > 1 ? Eigen::VectorXd(s.f - B.leftCols(B.cols() - 1) * c) : s.f;
+      const Eigen::VectorXd res0 =
+          B.cols() > 1 ? Eigen::VectorXd(s.f - B.leftCols(B.cols() - 1) * c) : s.f;
       c2.resize(B.cols());
       if (B.cols() > 1) c2.head(B.cols() - 1) = c;
       c2(B.cols() - 1) = std::clamp(res0.dot(col) / col.squaredNorm(), -1.99, 1.99);

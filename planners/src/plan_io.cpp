@@ -43,8 +43,8 @@ pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const st
 
 Request from_lcm(const pinarray::shape_request_t& r) {
   if (r.version != pinarray::shape_request_t::VERSION)
-    throw std::invalid_argument("shape request version " + std::to_string(r.version) + ", expected " +
-                                std::to_string(pinarray::shape_request_t::VERSION));
+    throw std::invalid_argument("shape request version " + std::to_string(r.version) +
+                                ", expected " + std::to_string(pinarray::shape_request_t::VERSION));
   if (r.rows < 1 || r.cols < 1 || r.rows > 256 || r.cols > 256)
     throw std::invalid_argument("shape request size " + std::to_string(r.rows) + " x " +
                                 std::to_string(r.cols) + " (1..256 each)");
@@ -54,10 +54,17 @@ Request from_lcm(const pinarray::shape_request_t& r) {
                                 std::to_string(r.cols));
   Normalization n;
   switch (r.normalization) {
-    case pinarray::shape_request_t::NORM_PAPER: n = Normalization::Paper; break;
-    case pinarray::shape_request_t::NORM_ABOVE: n = Normalization::Above; break;
-    case pinarray::shape_request_t::NORM_NONE: n = Normalization::None; break;
-    default: throw std::invalid_argument("unknown normalization " + std::to_string(r.normalization));
+    case pinarray::shape_request_t::NORM_PAPER:
+      n = Normalization::Paper;
+      break;
+    case pinarray::shape_request_t::NORM_ABOVE:
+      n = Normalization::Above;
+      break;
+    case pinarray::shape_request_t::NORM_NONE:
+      n = Normalization::None;
+      break;
+    default:
+      throw std::invalid_argument("unknown normalization " + std::to_string(r.normalization));
   }
   if (r.max_terms < 0) throw std::invalid_argument("max_terms < 0");
   if (!(r.target_error >= 0.0)) throw std::invalid_argument("target_error must be >= 0");

@@ -13,7 +13,8 @@ Predictor::Predictor(int rows, int cols) : rows_(rows), cols_(cols) {
   for (int y = 0; y < rows; ++y)
     for (int x = 0; x < cols; ++x)
       pa_geom_init(&geom_[static_cast<size_t>(y * cols + x)], static_cast<uint8_t>(x),
-                   static_cast<uint8_t>(y), static_cast<uint16_t>(cols), static_cast<uint16_t>(rows));
+                   static_cast<uint8_t>(y), static_cast<uint16_t>(cols),
+                   static_cast<uint16_t>(rows));
 }
 
 void Predictor::apply(const pa_msg& m) {

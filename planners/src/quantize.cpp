@@ -64,7 +64,9 @@ int32_t rbf_w(double sigma) {
   return static_cast<int32_t>(std::clamp(std::lround(16384.0 / sigma), 1L, 65535L));
 }
 
-double rbf_sigma(int32_t w) { return w == 0 ? kInf : 16384.0 / w; }
+double rbf_sigma(int32_t w) {
+  return w == 0 ? kInf : 16384.0 / w;
+}
 
 void check_frame(const pa_msg& m) {
   pa_frame fr;
@@ -76,7 +78,8 @@ void check_frame(const pa_msg& m) {
                            " (clamped mask " + std::to_string(clamped) + ")");
   pa_msg back;
   const int ds = pa_decode(&fr, &back);
-  bool same = ds == PA_OK && back.kind == m.kind && (!pa_kind_is_term(m.kind) || back.replace == m.replace);
+  bool same =
+      ds == PA_OK && back.kind == m.kind && (!pa_kind_is_term(m.kind) || back.replace == m.replace);
   if (m.kind == PA_K_SETPOINT) same = same && back.node == m.node;
   for (int i = 0; same && i < pa_kind_nfields(m.kind); ++i) same = back.f[i] == m.f[i];
   if (!same)
@@ -110,7 +113,8 @@ void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual
     contrib.assign(b.size(), 0);
     return;
   }
-  int32_t a = static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * rb / bb), -32768.0, 32767.0));
+  int32_t a =
+      static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * rb / bb), -32768.0, 32767.0));
   m.f[amp_field] = a;
   eval(m, contrib);
   double best = sse(residual_hu, contrib);

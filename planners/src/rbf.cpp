@@ -82,7 +82,8 @@ class RbfSearch {
             // otherwise the search runs off to huge atoms whose tails alone touch the array.
             if (c == 0) g.dx = std::clamp(g.dx + sg * dp, 0.0, C - 1.0);
             if (c == 1) g.dy = std::clamp(g.dy + sg * dp, 0.0, R - 1.0);
-            if (c == 2) g.sigma = std::clamp(g.sigma * std::exp2(sg * dls), 0.5, 4.0 * std::max(R, C));
+            if (c == 2)
+              g.sigma = std::clamp(g.sigma * std::exp2(sg * dls), 0.5, 4.0 * std::max(R, C));
             const RbfFit t = fit(g.sigma, g.dx, g.dy);
             if (std::abs(t.g.a) < 1.99 && t.energy > best.energy * (1 + 1e-12)) {
               best = t;

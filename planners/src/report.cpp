@@ -1,9 +1,9 @@
 // JSON and table reports of plans.
 #include "pinarray/planners/report.hpp"
 
-#include <cstdio>  // std::snprintf
-#include <map>     // std::map
-#include <sstream> // std::ostringstream
+#include <cstdio>   // std::snprintf
+#include <map>      // std::map
+#include <sstream>  // std::ostringstream
 
 namespace pinarray::planners {
 
@@ -95,16 +95,19 @@ nlohmann::json report_json(const Shape& s, const std::string& normalization,
 std::string report_table(const Shape& s, const std::vector<Plan>& plans) {
   std::ostringstream o;
   char line[256];
-  std::snprintf(line, sizeof line, "shape %s %dx%d: messages to reach the error (float / displayed)\n",
-                s.name.c_str(), s.rows, s.cols);
+  std::snprintf(line, sizeof line,
+                "shape %s %dx%d: messages to reach the error (float / displayed)\n", s.name.c_str(),
+                s.rows, s.cols);
   o << line;
   std::snprintf(line, sizeof line, "%-11s %8s %13s %13s %12s %12s\n", "method", "messages",
                 "to 20%", "to 5%", "final float", "final shown");
   o << line;
   auto cnt = [](int k) { return k < 0 ? std::string("-") : std::to_string(k); };
   for (const auto& p : plans) {
-    const std::string a = cnt(messages_to(p.errors, 0.2)) + " / " + cnt(messages_to(p.errors_quantized, 0.2));
-    const std::string b = cnt(messages_to(p.errors, 0.05)) + " / " + cnt(messages_to(p.errors_quantized, 0.05));
+    const std::string a =
+        cnt(messages_to(p.errors, 0.2)) + " / " + cnt(messages_to(p.errors_quantized, 0.2));
+    const std::string b =
+        cnt(messages_to(p.errors, 0.05)) + " / " + cnt(messages_to(p.errors_quantized, 0.05));
     std::snprintf(line, sizeof line, "%-11s %8zu %13s %13s %12.3e %12.3e\n", method_name(p.method),
                   p.items.size(), a.c_str(), b.c_str(), p.errors.back(), p.errors_quantized.back());
     o << line;

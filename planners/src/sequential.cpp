@@ -35,7 +35,8 @@ Plan plan_sequential(const Shape& s, const Options& o) {
       q.push(m);
     } else {
       // Not addressable on one bus: predicted all the same, node left 0, and the plan says so.
-      p.unsendable = "sequential plan addresses more than 127 modules (one bus has node ids 1..127)";
+      p.unsendable =
+          "sequential plan addresses more than 127 modules (one bus has node ids 1..127)";
       p.items.push_back(m);
       q.pred.set(n, m.f[PA_SETPOINT_VALUE]);
       p.errors_quantized.push_back(q.pred.rel_error(s.f));

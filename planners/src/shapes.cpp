@@ -23,9 +23,12 @@ Normalization parse_normalization(const std::string& name) {
 
 const char* normalization_name(Normalization n) {
   switch (n) {
-    case Normalization::Paper: return "paper";
-    case Normalization::Above: return "above";
-    case Normalization::None: return "none";
+    case Normalization::Paper:
+      return "paper";
+    case Normalization::Above:
+      return "above";
+    case Normalization::None:
+      return "none";
   }
   return "?";
 }
@@ -83,8 +86,8 @@ Eigen::VectorXd load_csv(const std::string& path, int& rows, int& cols) {
       char* end = nullptr;
       double v = std::strtod(tok.c_str(), &end);
       if (end == tok.c_str() || *end != '\0')
-        throw std::invalid_argument(path + ":" + std::to_string(lineno) + ": not a number '" +
-                                    tok + "'");
+        throw std::invalid_argument(path + ":" + std::to_string(lineno) + ": not a number '" + tok +
+                                    "'");
       if (!std::isfinite(v))
         throw std::invalid_argument(path + ":" + std::to_string(lineno) + ": NaN or infinite");
       values.push_back(v);

@@ -15,9 +15,10 @@ Plan plan_wave(const Shape& s, const Options& o) {
   if (N < 2) throw std::invalid_argument("wave needs at least 2 modules");
   if (!(o.wave_period_s > 0) || !(o.t_msg_s > 0))
     throw std::invalid_argument("wave period and message period must be positive");
-  if (!(std::abs(o.wave_amplitude) <= 2.0)) throw std::invalid_argument("wave amplitude beyond 2 strokes");
-  const int frames = o.max_terms > 0 ? o.max_terms
-                                     : static_cast<int>(std::lround(o.wave_period_s / o.t_msg_s));
+  if (!(std::abs(o.wave_amplitude) <= 2.0))
+    throw std::invalid_argument("wave amplitude beyond 2 strokes");
+  const int frames =
+      o.max_terms > 0 ? o.max_terms : static_cast<int>(std::lround(o.wave_period_s / o.t_msg_s));
   // k_N = pi / (2 (N - 1)) rad per module: the last module is always a quarter period ahead.
   const double k_turns = 1.0 / (4.0 * (N - 1));
   const uint32_t kq = static_cast<uint32_t>(std::llround(k_turns * 4294967296.0));
@@ -29,7 +30,8 @@ Plan plan_wave(const Shape& s, const Options& o) {
   for (int i = 0; i < frames; ++i) {
     const double t = i * o.t_msg_s;
     Eigen::VectorXd target(N);
-    for (int n = 0; n < N; ++n) target(n) = o.wave_amplitude * std::sin(2 * kPi * k_turns * n - v * t);
+    for (int n = 0; n < N; ++n)
+      target(n) = o.wave_amplitude * std::sin(2 * kPi * k_turns * n - v * t);
     const double a = o.wave_amplitude * std::cos(v * t), b = -o.wave_amplitude * std::sin(v * t);
     pa_msg m = make_msg(PA_K_T_WAVE);
     m.replace = 1;

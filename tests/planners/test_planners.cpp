@@ -2,11 +2,11 @@
 // core, atom models against pa_eval, codes, the wave stream, bad input and the LCM service.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
 
-#include <cmath>    // std::abs
-#include <cstdio>   // std::fopen
-#include <random>   // std::mt19937
-#include <string>   // std::string
-#include <thread>   // std::thread
+#include <cmath>   // std::abs
+#include <cstdio>  // std::fopen
+#include <random>  // std::mt19937
+#include <string>  // std::string
+#include <thread>  // std::thread
 
 #include "pinarray/module_core.h"          // pa_core, pa_core_handle
 #include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, ...
@@ -22,7 +22,8 @@ static pp::Shape shape(const std::string& name, int r, int c,
   return pp::normalize(pp::named_heights(name, r, c, 7), r, c, n, name);
 }
 
-static const std::vector<std::string> kShapes = {"identity", "plane", "parabola", "checkers", "peak", "random"};
+static const std::vector<std::string> kShapes = {"identity", "plane", "parabola",
+                                                 "checkers", "peak",  "random"};
 
 // --- The paper's Fig. 5(d) and the peak -----------------------------------------------------
 
@@ -85,10 +86,11 @@ TEST_P(AllMethods, FramesExactAndModuleCoresShowThePrediction) {
     std::vector<pa_core> cores(static_cast<size_t>(N));
     for (int n = 0; n < N; ++n) {
       pa_core_init(&cores[static_cast<size_t>(n)], 1000u + n, static_cast<uint8_t>(n + 1));
-      ASSERT_EQ(pa_core_set_geometry(&cores[static_cast<size_t>(n)], static_cast<uint8_t>(n % s.cols),
-                                     static_cast<uint8_t>(n / s.cols), static_cast<uint16_t>(s.cols),
-                                     static_cast<uint16_t>(s.rows)),
-                0);
+      ASSERT_EQ(
+          pa_core_set_geometry(&cores[static_cast<size_t>(n)], static_cast<uint8_t>(n % s.cols),
+                               static_cast<uint8_t>(n / s.cols), static_cast<uint16_t>(s.cols),
+                               static_cast<uint16_t>(s.rows)),
+          0);
     }
     pp::Predictor pred(s.rows, s.cols);
     for (size_t k = 0; k < p.items.size(); ++k) {
@@ -100,10 +102,12 @@ TEST_P(AllMethods, FramesExactAndModuleCoresShowThePrediction) {
       for (auto& c : cores) pa_core_handle(&c, &fr);
       pred.apply(m);
       const Eigen::VectorXd& target = method == pp::Method::Wave ? p.frame_targets[k] : s.f;
-      EXPECT_NEAR(pred.rel_error(target), p.errors_quantized[k + 1], 1e-9) << "after message " << k + 1;
+      EXPECT_NEAR(pred.rel_error(target), p.errors_quantized[k + 1], 1e-9)
+          << "after message " << k + 1;
     }
     for (int n = 0; n < N; ++n) {
-      EXPECT_EQ(cores[static_cast<size_t>(n)].acc, p.displayed_hu[static_cast<size_t>(n)]) << "module " << n;
+      EXPECT_EQ(cores[static_cast<size_t>(n)].acc, p.displayed_hu[static_cast<size_t>(n)])
+          << "module " << n;
       EXPECT_EQ(pred.acc()[static_cast<size_t>(n)], p.displayed_hu[static_cast<size_t>(n)]);
     }
   }
@@ -112,9 +116,9 @@ TEST_P(AllMethods, FramesExactAndModuleCoresShowThePrediction) {
 INSTANTIATE_TEST_SUITE_P(
     Planners, AllMethods,
     ::testing::Combine(::testing::ValuesIn(kShapes),
-                       ::testing::Values(pp::Method::Sequential, pp::Method::Dct1d, pp::Method::Dct2d,
-                                         pp::Method::Mp, pp::Method::Mp2d, pp::Method::Omp,
-                                         pp::Method::Rbf, pp::Method::Wave)),
+                       ::testing::Values(pp::Method::Sequential, pp::Method::Dct1d,
+                                         pp::Method::Dct2d, pp::Method::Mp, pp::Method::Mp2d,
+                                         pp::Method::Omp, pp::Method::Rbf, pp::Method::Wave)),
     [](const ::testing::TestParamInfo<AllMethods::ParamType>& pi) {
       return std::get<0>(pi.param) + "_" + pp::method_name(std::get<1>(pi.param));
     });
@@ -152,7 +156,8 @@ TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
       a.f[4] = static_cast<int32_t>(g() % 256);
       pp::gabor1d_eval(pp::gabor1d_decoded(a, N), N, {0, N}, f);
       pr.eval_range(a, 0, N, c);
-      for (int n = 0; n < N; ++n) w1 = std::max(w1, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
+      for (int n = 0; n < N; ++n)
+        w1 = std::max(w1, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
       pa_msg b = pp::make_msg(PA_K_T_GABOR2D);
       b.f[0] = static_cast<int32_t>(g() % 20000) - 10000;
       b.f[1] = static_cast<int32_t>(g() % 256);
@@ -163,7 +168,8 @@ TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
       b.f[6] = static_cast<int32_t>(g() % 128);
       pp::gabor2d_eval(pp::gabor2d_decoded(b), all, f);
       pr.eval_rect(b, 0, 0, sz.second, sz.first, c);
-      for (int n = 0; n < N; ++n) w2 = std::max(w2, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
+      for (int n = 0; n < N; ++n)
+        w2 = std::max(w2, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
       pa_msg r = pp::make_msg(PA_K_T_RBF);
       r.f[0] = static_cast<int32_t>(g() % 20000) - 10000;
       r.f[1] = static_cast<int32_t>(g() % 65536);
@@ -171,7 +177,8 @@ TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
       r.f[3] = static_cast<int32_t>(g() % 1200) - 100;
       pp::rbf_eval(pp::rbf_decoded(r), all, f);
       pr.eval_rect(r, 0, 0, sz.second, sz.first, c);
-      for (int n = 0; n < N; ++n) w3 = std::max(w3, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
+      for (int n = 0; n < N; ++n)
+        w3 = std::max(w3, std::abs(f[static_cast<size_t>(n)] * 65536 - c[static_cast<size_t>(n)]));
     }
     EXPECT_LT(w1, 8.0);
     EXPECT_LT(w2, 8.0);
@@ -218,7 +225,8 @@ TEST(BadInput, ClearErrors) {
   EXPECT_THROW(pp::normalize(z, 4, 4, pp::Normalization::Paper), std::invalid_argument);
   EXPECT_THROW(pp::normalize(Eigen::VectorXd::Ones(15), 4, 4, pp::Normalization::Paper),
                std::invalid_argument);
-  EXPECT_THROW(pp::normalize(Eigen::VectorXd(), 0, 0, pp::Normalization::Paper), std::invalid_argument);
+  EXPECT_THROW(pp::normalize(Eigen::VectorXd(), 0, 0, pp::Normalization::Paper),
+               std::invalid_argument);
   EXPECT_THROW(pp::named_heights("donut", 4, 4), std::invalid_argument);
   EXPECT_THROW(pp::parse_method("fft"), std::invalid_argument);
   EXPECT_THROW(pp::load_image("/nonexistent.png", 4, 4), std::invalid_argument);
@@ -249,7 +257,9 @@ TEST(Service, PlansGoodRequestsAndPublishesNothingForBadOnes) {
   pp::PlanService svc(lcm);
   struct Sink {
     std::vector<pinarray::plan_t> got;
-    void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::plan_t* m) { got.push_back(*m); }
+    void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::plan_t* m) {
+      got.push_back(*m);
+    }
   } sink;
   lcm.subscribe(pp::kPlanChannel, &Sink::on, &sink);
   pinarray::shape_request_t r;

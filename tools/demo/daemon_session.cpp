@@ -28,9 +28,19 @@ DaemonSession::DaemonSession(const std::string& daemon, int rows, int cols, doub
   lcm_->subscribe(prefix_ + "STATUS", &DaemonSession::on_status, this);
   lcm_->subscribe(prefix_ + "ARRAY", &DaemonSession::on_array, this);
 
-  std::vector<std::string> args = {daemon,      "--bus",     "sim",   "--rows", std::to_string(rows),
-                                   "--cols",    std::to_string(cols), "--lcm-url", url_, "--prefix",
-                                   prefix_,     "--t-msg",   std::to_string(t_msg_s)};
+  std::vector<std::string> args = {daemon,
+                                   "--bus",
+                                   "sim",
+                                   "--rows",
+                                   std::to_string(rows),
+                                   "--cols",
+                                   std::to_string(cols),
+                                   "--lcm-url",
+                                   url_,
+                                   "--prefix",
+                                   prefix_,
+                                   "--t-msg",
+                                   std::to_string(t_msg_s)};
   pid_ = fork();
   if (pid_ < 0) throw std::runtime_error("fork failed");
   if (pid_ == 0) {
@@ -54,7 +64,9 @@ DaemonSession::~DaemonSession() {
   delete lcm_;
 }
 
-void DaemonSession::send(const pinarray::plan_t& plan) { lcm_->publish(prefix_ + "PLAN", &plan); }
+void DaemonSession::send(const pinarray::plan_t& plan) {
+  lcm_->publish(prefix_ + "PLAN", &plan);
+}
 
 void DaemonSession::on_status(const lcm::ReceiveBuffer*, const std::string&,
                               const pinarray::status_t* s) {

@@ -45,7 +45,8 @@ bool run_delay_section(const std::string& out, bool quick) {
   ex::DelayOptions b;
   b.kind = ex::DelayKind::Binary;
   b.n_list = quick ? std::vector<int>{1, 4, 16} : std::vector<int>{1, 2, 4, 6, 8, 10, 12, 14, 16};
-  b.t_msg_s = quick ? std::vector<double>{0.005, 0.020} : std::vector<double>{0.005, 0.010, 0.015, 0.020};
+  b.t_msg_s =
+      quick ? std::vector<double>{0.005, 0.020} : std::vector<double>{0.005, 0.010, 0.015, 0.020};
   if (quick) b.cycles = 6;
   const ex::DelayResult rb = ex::run_delay_experiment(b, progress);
   std::printf("\n%s\n", ex::to_table(rb).c_str());

@@ -14,11 +14,11 @@
 
 #include <nlohmann/json.hpp>  // nlohmann::json
 
-#include "daemon_session.hpp"                // DaemonSession
-#include "delay_section.hpp"                 // run_delay_section
-#include "pinarray/planners/planner.hpp"     // plan, Method, messages_to
-#include "pinarray/planners/report.hpp"      // report_json
-#include "pinarray/planners/shape.hpp"       // named_heights, normalize
+#include "daemon_session.hpp"             // DaemonSession
+#include "delay_section.hpp"              // run_delay_section
+#include "pinarray/planners/planner.hpp"  // plan, Method, messages_to
+#include "pinarray/planners/report.hpp"   // report_json
+#include "pinarray/planners/shape.hpp"    // named_heights, normalize
 
 namespace pp = pinarray::planners;
 
@@ -28,10 +28,10 @@ namespace {
 struct ShapeRun {
   std::string shape, method;
   int frames = 0;
-  int to20 = -1, to5 = -1;        // messages to 20 % / 5 % displayed error (prediction)
-  double predicted = 0;           // displayed relative error after all messages (prediction)
-  double measured = 0;            // from the simulated actuators' positions after settling
-  bool exact = false;             // every module's target == the planner's prediction, bit for bit
+  int to20 = -1, to5 = -1;  // messages to 20 % / 5 % displayed error (prediction)
+  double predicted = 0;     // displayed relative error after all messages (prediction)
+  double measured = 0;      // from the simulated actuators' positions after settling
+  bool exact = false;       // every module's target == the planner's prediction, bit for bit
   bool settled = false;
 };
 
@@ -90,8 +90,9 @@ ShapeRun run_one(pinarray::demo::DaemonSession& d, const pp::Shape& s, pp::Metho
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"pinarray demo: the paper's shape characterization on pinarrayd's simulated array, "
-               "and its delay experiments on the array simulator"};
+  CLI::App app{
+      "pinarray demo: the paper's shape characterization on pinarrayd's simulated array, "
+      "and its delay experiments on the array simulator"};
   int rows = 4, cols = 4;
   std::string out = "out", daemon = PINARRAY_DAEMON_PATH;
   double t_msg = 0.005;
@@ -110,10 +111,9 @@ int main(int argc, char** argv) {
 
   const std::vector<std::string> shapes = {"identity", "plane", "parabola",
                                            "checkers", "peak",  "random"};
-  const std::vector<pp::Method> methods = {pp::Method::Sequential, pp::Method::Dct1d,
-                                           pp::Method::Dct2d,      pp::Method::Mp,
-                                           pp::Method::Mp2d,       pp::Method::Omp,
-                                           pp::Method::Rbf};
+  const std::vector<pp::Method> methods = {
+      pp::Method::Sequential, pp::Method::Dct1d, pp::Method::Dct2d, pp::Method::Mp,
+      pp::Method::Mp2d,       pp::Method::Omp,   pp::Method::Rbf};
   bool ok = true;
   std::printf("pinarray demo: %dx%d array, T_msg %.0f ms\n\n", rows, cols, t_msg * 1e3);
   std::printf("[1/2] shape characterization (paper Fig. 5) on pinarrayd --bus sim\n");
@@ -143,8 +143,8 @@ int main(int argc, char** argv) {
       report[name] = pp::report_json(s, "paper", plans);
       const std::string js = out + "/shape-" + name + ".json";
       std::ofstream(js) << report[name].dump(1);
-      const std::string cmd = std::string(PINARRAY_PYTHON_PATH) + " " + PINARRAY_PLOT_SCRIPT +
-                              " " + js + " " + out + "/fig5-" + name + ".png";
+      const std::string cmd = std::string(PINARRAY_PYTHON_PATH) + " " + PINARRAY_PLOT_SCRIPT + " " +
+                              js + " " + out + "/fig5-" + name + ".png";
       if (std::system(cmd.c_str()) != 0) std::printf("      (plot of %s failed)\n", name.c_str());
     }
   } catch (const std::exception& e) {
@@ -152,8 +152,9 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  std::printf("\n  messages to 20 %% / 5 %% relative error (displayed, predicted bit-exact), "
-              "final error predicted vs measured on the simulated actuators\n\n");
+  std::printf(
+      "\n  messages to 20 %% / 5 %% relative error (displayed, predicted bit-exact), "
+      "final error predicted vs measured on the simulated actuators\n\n");
   std::printf("  %-9s", "shape");
   for (pp::Method m : methods) std::printf(" %-12s", pp::method_name(m));
   std::printf("\n");
@@ -168,9 +169,10 @@ int main(int argc, char** argv) {
   }
   int exact = 0;
   for (const ShapeRun& r : runs) exact += r.exact ? 1 : 0;
-  std::printf("\n  displayed targets equal to the planners' prediction bit for bit: %d of %zu "
-              "runs\n  figures: %s/fig5-<shape>.png\n\n",
-              exact, runs.size(), out.c_str());
+  std::printf(
+      "\n  displayed targets equal to the planners' prediction bit for bit: %d of %zu "
+      "runs\n  figures: %s/fig5-<shape>.png\n\n",
+      exact, runs.size(), out.c_str());
 
   std::printf("[2/2] delay experiments (paper Fig. 4 and 6) on the array simulator\n");
   std::fflush(stdout);

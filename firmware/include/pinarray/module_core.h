@@ -7,9 +7,9 @@
 #ifndef PINARRAY_MODULE_CORE_H
 #define PINARRAY_MODULE_CORE_H
 
-#include <stdint.h>               /* int32_t, uint16_t */
-#include "pinarray/protocol.h"    /* pa_frame, pa_msg */
-#include "pinarray/term_eval.h"   /* pa_geom */
+#include <stdint.h>             /* int32_t, uint16_t */
+#include "pinarray/protocol.h"  /* pa_frame, pa_msg */
+#include "pinarray/term_eval.h" /* pa_geom */
 
 #ifdef __cplusplus
 extern "C" {
@@ -38,12 +38,12 @@ typedef struct pa_core {
   int32_t shown;           /* what the display follows, hu */
   uint16_t level;          /* height of a zero accumulator, hu (default half stroke) */
   uint16_t lim_min, lim_max;
-  uint16_t timeout_ms;     /* command timeout, 0 = none */
-  uint16_t kp, ki, kd;     /* Q8.8 */
-  uint16_t host_seq;       /* last host heartbeat sequence */
-  uint8_t rejects;         /* saturating count of frames that did not decode */
-  uint8_t rx_overflows;    /* set by the driver */
-  uint32_t frames;         /* frames handled (decoded and meant for this module) */
+  uint16_t timeout_ms;  /* command timeout, 0 = none */
+  uint16_t kp, ki, kd;  /* Q8.8 */
+  uint16_t host_seq;    /* last host heartbeat sequence */
+  uint8_t rejects;      /* saturating count of frames that did not decode */
+  uint8_t rx_overflows; /* set by the driver */
+  uint32_t frames;      /* frames handled (decoded and meant for this module) */
 } pa_core;
 
 /* Defaults: node as given, 1x1 array at (0, 0), level half stroke, full limits, no timeout. */

@@ -21,14 +21,14 @@ extern "C" {
 
 /* What a module knows about its place in the array; computed once from CFG_GEOMETRY. */
 typedef struct pa_geom {
-  uint8_t x, y;          /* column, row */
-  uint16_t cols, rows;   /* 1..256 each */
-  uint16_t n;            /* raster index y * cols + x */
-  uint32_t n_total;      /* N = rows * cols, 1..65536 */
-  uint32_t k_dct1d;      /* (2n+1) / (4N) turns, Q32: phase of DCT1D term t is t * k_dct1d */
-  uint32_t k_dct_x;      /* (2x+1) / (4 cols) turns, Q32 */
-  uint32_t k_dct_y;      /* (2y+1) / (4 rows) turns, Q32 */
-  uint32_t p_frac;       /* n / N of the period, Q32: this module's Gabor1D position */
+  uint8_t x, y;        /* column, row */
+  uint16_t cols, rows; /* 1..256 each */
+  uint16_t n;          /* raster index y * cols + x */
+  uint32_t n_total;    /* N = rows * cols, 1..65536 */
+  uint32_t k_dct1d;    /* (2n+1) / (4N) turns, Q32: phase of DCT1D term t is t * k_dct1d */
+  uint32_t k_dct_x;    /* (2x+1) / (4 cols) turns, Q32 */
+  uint32_t k_dct_y;    /* (2y+1) / (4 rows) turns, Q32 */
+  uint32_t p_frac;     /* n / N of the period, Q32: this module's Gabor1D position */
 } pa_geom;
 
 /* Returns 0, or -1 if x >= cols, y >= rows or a size is 0 or > 256 (g is then zeroed). */

@@ -11,7 +11,9 @@ namespace pinarray::planners {
 // exp(-pi d^2 / s^2), cut to 0 where sqrt(pi) |d| / s >= 4 as the modules' table is; 1 for s = inf.
 double gauss_pi(double d, double s);
 // Half width beyond which gauss_pi is 0: 4 s / sqrt(pi).
-inline double gauss_pi_radius(double s) { return 4.0 * s / 1.7724538509055159; }
+inline double gauss_pi_radius(double s) {
+  return 4.0 * s / 1.7724538509055159;
+}
 
 // Paper eq. 3 over the raster index n of N modules: a g_s(n - p) cos(2 pi (xi n + phi)), with
 // the module's periodic envelope min(1, G(d) + G(N - d)), d the wrapped distance in [0, N/2].

@@ -12,10 +12,11 @@
 namespace pinarray::planners {
 
 // The discrete dictionary of the matching step. Scales s = min_scale * 2^j up to max_scale
-// (0: a quarter of the array, at most 64 modules in 1-D and 8 in 2-D), plus the pure cosines (no envelope). A window of scale s is
-// 2^ceil(log2(8 s / sqrt(pi))) long, the smallest power of two that holds the whole envelope;
-// positions are max(1, round(hop * s)) apart; frequencies are the FFT bins of the window folded
-// `fold` times (fold 1: bins 1/L, fold 2: 2/L ...), so every atom's frequency field is exact.
+// (0: a quarter of the array, at most 64 modules in 1-D and 8 in 2-D), plus the pure cosines (no
+// envelope). A window of scale s is 2^ceil(log2(8 s / sqrt(pi))) long, the smallest power of two
+// that holds the whole envelope; positions are max(1, round(hop * s)) apart; frequencies are the
+// FFT bins of the window folded `fold` times (fold 1: bins 1/L, fold 2: 2/L ...), so every atom's
+// frequency field is exact.
 struct MpDictionary {
   double min_scale = 0.5;
   double max_scale = 0.0;
@@ -39,7 +40,8 @@ class Mp1D {
 
   int size() const;
   long atoms() const;  // discrete dictionary size (real atoms up to phase)
-  // Matching step: the dictionary atom removing the most energy, phase and amplitude in closed form.
+  // Matching step: the dictionary atom removing the most energy, phase and amplitude in closed
+  // form.
   MpMatch match() const;
   // Best phase and amplitude for given scale, position and frequency on the residual.
   MpMatch fit(double s, double p, double xi) const;

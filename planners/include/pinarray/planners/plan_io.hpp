@@ -43,7 +43,8 @@ class PlanService {
   bool handle(const pinarray::shape_request_t& r);
 
  private:
-  void on_request(const lcm::ReceiveBuffer*, const std::string&, const pinarray::shape_request_t* r) {
+  void on_request(const lcm::ReceiveBuffer*, const std::string&,
+                  const pinarray::shape_request_t* r) {
     handle(*r);
   }
   lcm::LCM& lcm_;

@@ -20,7 +20,7 @@ Method parse_method(const std::string& name);
 const std::vector<Method>& all_methods();
 
 struct Options {
-  int max_terms = 0;          // messages to plan; 0 = the method's default (N modules, wave: 1 period)
+  int max_terms = 0;  // messages to plan; 0 = the method's default (N modules, wave: 1 period)
   double target_error = 0.0;  // stop once the displayed relative error is <= this (0 = off)
   bool pursuit = true;        // mp, mp2d, omp, rbf: continuous refinement after the matching step
   // Traveling wave (paper eq. 6): f_n = amplitude * sin(k_N n - v t), v = 2 pi / period.
@@ -53,8 +53,8 @@ struct Plan {
   std::vector<double> errors;
   std::vector<double> errors_quantized;
   std::vector<FloatTerm> float_terms;  // the float64 run's terms (errors[K] is after K of them)
-  Eigen::VectorXd approx;             // float64 approximation after all messages, strokes
-  std::vector<int32_t> displayed_hu;  // every module's accumulator after all messages, hu
+  Eigen::VectorXd approx;              // float64 approximation after all messages, strokes
+  std::vector<int32_t> displayed_hu;   // every module's accumulator after all messages, hu
   // Wave only: the target of each frame (the wave at t_K), raster order, strokes.
   std::vector<Eigen::VectorXd> frame_targets;
 };
