@@ -15,7 +15,7 @@ case "${1:-}" in
   run)
     build
     shift
-    exec "$BUILD/tools/pinarray-demo" "$@"
+    exec "$BUILD/tools/demo/pinarray-demo" "$@"
     ;;
   test)
     build

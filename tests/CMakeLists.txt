@@ -33,3 +33,10 @@ add_test(NAME install_tree
 # One .clang-format for all C and C++ (run `clang-format -i` on a file to fix it).
 add_test(NAME clang_format COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/format/check_format.sh
                                    ${PROJECT_SOURCE_DIR})
+
+# The README's first command (`./dev.sh run`) starts the binary this build makes.
+if(TARGET pinarray-demo)
+  add_test(NAME dev_sh_runs_the_demo
+           COMMAND sh -c "grep -q 'exec \"$BUILD/tools/demo/pinarray-demo\"' \"$0\" && test -x \"$1\""
+                   ${PROJECT_SOURCE_DIR}/dev.sh $<TARGET_FILE:pinarray-demo>)
+endif()
