@@ -174,6 +174,10 @@ void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
     if (plan_id == 0) {  // commands are not in the plan's prediction yet
       for (pa_core& c : predicted_) pa_core_handle(&c, &f);
     }
+    if (plan_id != 0 && plan_id != counters_.last_plan_id) {  // the first frame of a new plan
+      counters_.last_plan_id = plan_id;
+      counters_.last_plan_first_frame_utime = real_ns() / 1000;
+    }
   }
   if (extra_hook_) extra_hook_(f, plan_id, t_ns);
 }
@@ -238,6 +242,8 @@ void Daemon::publish_status() {
     std::lock_guard<std::mutex> lk(mu_);
     s.plans_received = counters_.plans_received;
     s.plans_rejected = counters_.plans_rejected;
+    s.last_plan_id = counters_.last_plan_id;
+    s.last_plan_first_frame_utime = counters_.last_plan_first_frame_utime;
     s.last_reject_reason = counters_.last_reject_reason;
   }
   s.frames_dropped = bc.rx_dropped;

@@ -25,6 +25,8 @@ struct DaemonCounters {
   int64_t commands_received = 0;
   int64_t feedback_published = 0;
   int64_t heartbeat_mismatches = 0;  // module built with another layout version/hash
+  int64_t last_plan_id = 0;          // newest plan whose first frame went out, and when (us)
+  int64_t last_plan_first_frame_utime = 0;
   std::string last_reject_reason;
 };
 

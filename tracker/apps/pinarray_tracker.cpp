@@ -21,6 +21,7 @@
 #include "pinarray/tracker/sim_camera.hpp"       // SimCamera
 #include "pinarray/tracker/surface.hpp"          // LocalSurface, ExternalSurface
 #include "pinarray/tracker/tracker_loop.hpp"     // Tracker
+#include "pinarray/status_t.hpp"                 // pinarray::status_t (daemon status, --to-bus)
 
 using namespace pinarray::tracker;
 
@@ -162,6 +163,10 @@ int main(int argc, char** argv) {
   lat->add_option("--frames", lat_frames, "frames to measure")->check(CLI::Range(10, 100000));
   lat->add_option("--channel", lat_channel, "plan channel (not PINARRAY_PLAN, so no daemon acts)");
   lat->add_option("--lcm-url", lcm_url, "LCM provider");
+  std::string lat_to_bus;
+  lat->add_option("--to-bus", lat_to_bus,
+                  "channel prefix of a running pinarrayd: plans go to it, and its status "
+                  "(first frame of each plan handed to the bus) gives frame -> bus latency");
 
   // render -----------------------------------------------------------------------------------
   auto* ren = app.add_subcommand("render", "write one simulated camera frame (PNG)");
@@ -345,6 +350,24 @@ int main(int argc, char** argv) {
       }
     } rx{&mu, &lat_ms, &frame_of_plan};
     rx_lcm.subscribe(lat_channel, &Rx::on, &rx);
+    // Through a real daemon: its status names the newest plan whose first frame went to the bus
+    // and when; each plan is counted once.
+    std::vector<double> bus_ms;
+    struct BusRx {
+      std::mutex* mu;
+      std::vector<double>* lat;
+      std::map<int64_t, int64_t>* fop;
+      int64_t last = 0;
+      void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::status_t* st) {
+        std::lock_guard<std::mutex> lk(*mu);
+        if (st->last_plan_id == last) return;
+        last = st->last_plan_id;
+        auto it = fop->find(st->last_plan_id);
+        if (it != fop->end())
+          lat->push_back(static_cast<double>(st->last_plan_first_frame_utime - it->second) * 1e-3);
+      }
+    } brx{&mu, &bus_ms, &frame_of_plan};
+    if (!lat_to_bus.empty()) rx_lcm.subscribe(lat_to_bus + "STATUS", &BusRx::on, &brx);
     std::thread rxt([&] {
       while (!rx_stop) rx_lcm.handleTimeout(50);
     });
@@ -360,7 +383,8 @@ int main(int argc, char** argv) {
         }
         return LcmPlanSink::publish(p);
       }
-    } sink(lcm, lat_channel, lat_channel + "_STATUS");
+    } sink(lcm, lat_to_bus.empty() ? lat_channel : lat_to_bus + "PLAN",
+           lat_to_bus.empty() ? lat_channel + "_STATUS" : lat_to_bus + "TRACKER_STATUS");
     sink.mu = &mu;
     sink.fop = &frame_of_plan;
     Tracker tr(*c, g, ball_spec, *path, com.tracker(), sink);
@@ -385,9 +409,16 @@ int main(int argc, char** argv) {
     std::printf("frames %d, plans received %zu\n", lat_frames, lat_ms.size());
     std::printf("detection   ms: p50 %.3f p99 %.3f max %.3f\n", pct(det_ms, 0.5), pct(det_ms, 0.99),
                 pct(det_ms, 1.0));
-    std::printf("frame->LCM  ms: p50 %.3f p99 %.3f max %.3f\n", pct(lat_ms, 0.5), pct(lat_ms, 0.99),
-                pct(lat_ms, 1.0));
-    return lat_ms.size() >= static_cast<size_t>(lat_frames) * 9 / 10 ? 0 : 1;
+    if (lat_to_bus.empty()) {
+      std::printf("frame->LCM  ms: p50 %.3f p99 %.3f max %.3f\n", pct(lat_ms, 0.5),
+                  pct(lat_ms, 0.99), pct(lat_ms, 1.0));
+      return lat_ms.size() >= static_cast<size_t>(lat_frames) * 9 / 10 ? 0 : 1;
+    }
+    std::printf(
+        "frame->bus  ms: p50 %.3f p99 %.3f max %.3f over %zu plans sampled by the "
+        "daemon's status\n",
+        pct(bus_ms, 0.5), pct(bus_ms, 0.99), pct(bus_ms, 1.0), bus_ms.size());
+    return bus_ms.size() >= 20 ? 0 : 1;
   }
 
   // run: real time ----------------------------------------------------------------------------
