@@ -3,20 +3,6 @@
 // Needs tc and sch_tbf.ko (vcan itself never fills a queue).
 #include "vcan_rig.hpp"  // vcan::Capture, vcan::Daemon
 
-using testing_pa::item;
-using testing_pa::plan;
-
-namespace {
-pinarray::plan_t numbered(int n, int64_t id) {
-  std::vector<pinarray::plan_item_t> items;
-  for (int i = 0; i < n; ++i) items.push_back(item(PA_K_T_DCT1D, 0, {i, 1}));
-  return plan(items, pinarray::plan_t::DISPLAY_RAW, false, id);
-}
-int index_of(const pa_frame& f) {
-  return static_cast<int16_t>(f.data[0] | (f.data[1] << 8));
-}
-}  // namespace
-
 TEST(VcanFaults, EnobufsFloodLosesNothing) {
   const std::string why = vcan::unavailable();
   if (!why.empty()) GTEST_SKIP() << why;
@@ -31,13 +17,14 @@ TEST(VcanFaults, EnobufsFloodLosesNothing) {
     vcan::Daemon d({"--mode", "bus-limited", "--no-geometry"});
     ASSERT_TRUE(d.wait_status(10));
     const int n = 400;
-    d.publish(numbered(n, 6));
+    d.publish(vcan::numbered_plan(n, 6));
     ASSERT_TRUE(cap.wait(
         [n](const std::vector<vcan::Cap>& v) { return v.size() >= static_cast<size_t>(n); }, 20));
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     const auto v = cap.frames();
     ASSERT_EQ(v.size(), static_cast<size_t>(n)) << "lost or duplicated frames";
-    for (int k = 0; k < n; ++k) EXPECT_EQ(index_of(v[static_cast<size_t>(k)].f), k) << "order";
+    for (int k = 0; k < n; ++k)
+      EXPECT_EQ(vcan::frame_number(v[static_cast<size_t>(k)].f), k) << "order";
     const auto st = d.status();
     std::printf("flood: %d frames through a 4-frame tbf queue, enobufs/eagain events %lld\n", n,
                 static_cast<long long>(st.enobufs));

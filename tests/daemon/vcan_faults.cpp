@@ -2,20 +2,6 @@
 // reopens and re-sends the shape from its first frame.
 #include "vcan_rig.hpp"  // vcan::Capture, vcan::Daemon
 
-using testing_pa::item;
-using testing_pa::plan;
-
-namespace {
-pinarray::plan_t numbered(int n, int64_t id) {
-  std::vector<pinarray::plan_item_t> items;
-  for (int i = 0; i < n; ++i) items.push_back(item(PA_K_T_DCT1D, 0, {i, 1}));
-  return plan(items, pinarray::plan_t::DISPLAY_RAW, false, id);
-}
-int index_of(const pa_frame& f) {
-  return static_cast<int16_t>(f.data[0] | (f.data[1] << 8));
-}
-}  // namespace
-
 TEST(VcanFaults, InterfaceDownUpResendsTheShapeFromItsStart) {
   const std::string why = vcan::unavailable();
   if (!why.empty()) GTEST_SKIP() << why;
@@ -23,7 +9,7 @@ TEST(VcanFaults, InterfaceDownUpResendsTheShapeFromItsStart) {
   vcan::Daemon d({"--t-msg", "0.002", "--no-geometry"});
   ASSERT_TRUE(d.wait_status(10));
   const int n = 300;
-  d.publish(numbered(n, 5));
+  d.publish(vcan::numbered_plan(n, 5));
   ASSERT_TRUE(cap.wait([](const std::vector<vcan::Cap>& v) { return v.size() >= 40; }, 5));
   ASSERT_EQ(vcan::sh("ip link set vcan0 down"), 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
@@ -35,7 +21,7 @@ TEST(VcanFaults, InterfaceDownUpResendsTheShapeFromItsStart) {
   auto runs_of = [](const std::vector<vcan::Cap>& v) {
     std::vector<std::vector<int>> runs;
     for (const vcan::Cap& c : v) {
-      const int i = index_of(c.f);
+      const int i = vcan::frame_number(c.f);
       if (i == 0 || runs.empty()) runs.emplace_back();
       runs.back().push_back(i);
     }

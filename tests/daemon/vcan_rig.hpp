@@ -242,4 +242,15 @@ inline Periods periods(const std::vector<int64_t>& t, double t_us) {
   return p;
 }
 
+// A raw-display plan of n DCT1D frames whose amplitude field numbers them 0 .. n-1, and the
+// number a captured frame carries: loss and reordering show as gaps and inversions.
+inline pinarray::plan_t numbered_plan(int n, int64_t id) {
+  std::vector<pinarray::plan_item_t> items;
+  for (int i = 0; i < n; ++i) items.push_back(testing_pa::item(PA_K_T_DCT1D, 0, {i, 1}));
+  return testing_pa::plan(items, pinarray::plan_t::DISPLAY_RAW, false, id);
+}
+inline int frame_number(const pa_frame& f) {
+  return static_cast<int16_t>(f.data[0] | (f.data[1] << 8));
+}
+
 }  // namespace vcan
