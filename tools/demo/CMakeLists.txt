@@ -12,7 +12,6 @@ target_link_libraries(pinarray-demo PRIVATE pinarray_planners pinarray_experimen
 target_compile_options(pinarray-demo PRIVATE ${PINARRAY_WARNINGS})
 target_compile_definitions(pinarray-demo PRIVATE
   PINARRAY_DAEMON_PATH="$<TARGET_FILE:pinarrayd>"
-  PINARRAY_PYTHON_PATH="${PINARRAY_PYTHON}"
   PINARRAY_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/planners/scripts/plot_errors.py"
   PINARRAY_DELAY_PLOT_SCRIPT="${PROJECT_SOURCE_DIR}/tools/experiments/scripts/plot_delay.py")
 add_dependencies(pinarray-demo pinarrayd)

@@ -1,15 +1,14 @@
 // Delay experiments of the demo, through the experiments library (firmware logic + motor model).
 #include "delay_section.hpp"
 
-#include <cmath>    // std::fabs
-#include <cstdio>   // std::printf
-#include <cstdlib>  // std::system
-#include <fstream>  // std::ofstream
-#include <vector>   // std::vector
+#include <cmath>   // std::fabs
+#include <cstdio>  // std::printf
+#include <vector>  // std::vector
 
 #include <nlohmann/json.hpp>  // nlohmann::json
 
-#include "pinarray/experiments/delay.hpp"  // run_delay_experiment, to_table, to_json
+#include "pinarray/experiments/delay.hpp"        // run_delay_experiment, to_table, to_json
+#include "pinarray/experiments/report_file.hpp"  // write_report
 
 namespace pinarray::demo {
 
@@ -72,10 +71,8 @@ bool run_delay_section(const std::string& out, bool quick) {
     }
   }
   const std::string js = out + "/delay.json";
-  std::ofstream(js) << all.dump(1);
-  const std::string cmd = std::string(PINARRAY_PYTHON_PATH) + " " + PINARRAY_DELAY_PLOT_SCRIPT +
-                          " " + js + " " + out + "/delay.png";
-  if (std::system(cmd.c_str()) != 0) std::printf("      (delay plot failed)\n");
+  const std::string err = ex::write_report(all, js, out + "/delay.png", PINARRAY_DELAY_PLOT_SCRIPT);
+  if (!err.empty()) std::printf("      (%s)\n", err.c_str());
   std::printf("  figures: %s/delay.png, data: %s\n", out.c_str(), js.c_str());
   return ok;
 }

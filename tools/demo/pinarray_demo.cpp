@@ -6,19 +6,18 @@
 
 #include <cmath>      // std::sqrt, std::isnan
 #include <cstdio>     // std::printf, std::fflush
-#include <cstdlib>    // std::system
 #include <exception>  // std::exception
-#include <fstream>    // std::ofstream
 #include <string>     // std::string
 #include <vector>     // std::vector
 
 #include <nlohmann/json.hpp>  // nlohmann::json
 
-#include "daemon_session.hpp"             // DaemonSession
-#include "delay_section.hpp"              // run_delay_section
-#include "pinarray/planners/planner.hpp"  // plan, Method, messages_to
-#include "pinarray/planners/report.hpp"   // report_json
-#include "pinarray/planners/shape.hpp"    // named_heights, normalize
+#include "daemon_session.hpp"                    // DaemonSession
+#include "delay_section.hpp"                     // run_delay_section
+#include "pinarray/experiments/report_file.hpp"  // write_report
+#include "pinarray/planners/planner.hpp"         // plan, Method, messages_to
+#include "pinarray/planners/report.hpp"          // report_json
+#include "pinarray/planners/shape.hpp"           // named_heights, normalize
 
 namespace pp = pinarray::planners;
 
@@ -141,11 +140,10 @@ int main(int argc, char** argv) {
         ok = ok && r.exact && r.settled;
       }
       report[name] = pp::report_json(s, "paper", plans);
-      const std::string js = out + "/shape-" + name + ".json";
-      std::ofstream(js) << report[name].dump(1);
-      const std::string cmd = std::string(PINARRAY_PYTHON_PATH) + " " + PINARRAY_PLOT_SCRIPT + " " +
-                              js + " " + out + "/fig5-" + name + ".png";
-      if (std::system(cmd.c_str()) != 0) std::printf("      (plot of %s failed)\n", name.c_str());
+      const std::string err =
+          pinarray::experiments::write_report(report[name], out + "/shape-" + name + ".json",
+                                              out + "/fig5-" + name + ".png", PINARRAY_PLOT_SCRIPT);
+      if (!err.empty()) std::printf("      (%s)\n", err.c_str());
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pinarray-demo: %s\n", e.what());

@@ -2,23 +2,15 @@
 #include <CLI/CLI.hpp>  // CLI::App, CLI11_PARSE
 
 #include <cstdio>    // std::fprintf
-#include <cstdlib>   // std::getenv, std::system
-#include <fstream>   // std::ofstream
+#include <cstdlib>   // std::getenv
 #include <iostream>  // std::cout
 #include <string>    // std::string
 #include <vector>    // std::vector
 
-#include "pinarray/experiments/delay.hpp"  // run_delay_experiment, to_json, to_table
+#include "pinarray/experiments/report_file.hpp"  // write_report
+#include "pinarray/experiments/delay.hpp"        // run_delay_experiment, to_json, to_table
 
 using namespace pinarray::experiments;
-
-namespace {
-std::string shell_quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"The paper's delay experiments (Fig. 4(c), Fig. 6(c)) on the simulated array"};
@@ -91,24 +83,12 @@ int main(int argc, char** argv) {
     std::cout << tables;
   }
   if (!json_path.empty() || !plot_path.empty()) {
-    const std::string jp = json_path.empty() ? plot_path + ".json" : json_path;
-    std::ofstream f(jp);
-    f << all.dump(2) << "\n";
-    if (!f) {
-      std::fprintf(stderr, "pinarray-delay: cannot write %s\n", jp.c_str());
+    const char* sc = std::getenv("PINARRAY_DELAY_PLOT_SCRIPT");
+    const std::string err = write_report(all, json_path.empty() ? plot_path + ".json" : json_path,
+                                         plot_path, sc ? sc : PINARRAY_DELAY_PLOT_DEFAULT);
+    if (!err.empty()) {
+      std::fprintf(stderr, "pinarray-delay: %s\n", err.c_str());
       return 1;
-    }
-    f.close();
-    if (!plot_path.empty()) {
-      const char* py = std::getenv("PINARRAY_PYTHON");
-      const char* sc = std::getenv("PINARRAY_DELAY_PLOT_SCRIPT");
-      const std::string cmd = shell_quote(py ? py : PINARRAY_PYTHON_DEFAULT) + " " +
-                              shell_quote(sc ? sc : PINARRAY_DELAY_PLOT_DEFAULT) + " " +
-                              shell_quote(jp) + " " + shell_quote(plot_path);
-      if (std::system(cmd.c_str()) != 0) {
-        std::fprintf(stderr, "pinarray-delay: plotting failed: %s\n", cmd.c_str());
-        return 1;
-      }
     }
   }
   return 0;

@@ -2,22 +2,14 @@
 #include <CLI/CLI.hpp>  // CLI::App, CLI11_PARSE
 
 #include <cstdio>    // std::fprintf
-#include <cstdlib>   // std::getenv, std::system
-#include <fstream>   // std::ofstream
+#include <cstdlib>   // std::getenv
 #include <iostream>  // std::cout
 #include <string>    // std::string
 
-#include "pinarray/experiments/shape_char.hpp"  // run_shape_characterization
+#include "pinarray/experiments/report_file.hpp"  // write_report
+#include "pinarray/experiments/shape_char.hpp"   // run_shape_characterization
 
 using namespace pinarray::experiments;
-
-namespace {
-std::string shell_quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Shape characterization (paper Fig. 5): error vs messages, measured vs predicted"};
@@ -55,24 +47,12 @@ int main(int argc, char** argv) {
     std::cout << to_table(r);
   }
   if (!json_path.empty() || !plot_path.empty()) {
-    const std::string jp = json_path.empty() ? plot_path + ".json" : json_path;
-    std::ofstream f(jp);
-    f << j.dump(2) << "\n";
-    f.close();
-    if (!f) {
-      std::fprintf(stderr, "pinarray-shapes: cannot write %s\n", jp.c_str());
+    const char* sc = std::getenv("PINARRAY_SHAPES_PLOT_SCRIPT");
+    const std::string err = write_report(j, json_path.empty() ? plot_path + ".json" : json_path,
+                                         plot_path, sc ? sc : PINARRAY_SHAPES_PLOT_DEFAULT);
+    if (!err.empty()) {
+      std::fprintf(stderr, "pinarray-shapes: %s\n", err.c_str());
       return 1;
-    }
-    if (!plot_path.empty()) {
-      const char* py = std::getenv("PINARRAY_PYTHON");
-      const char* sc = std::getenv("PINARRAY_SHAPES_PLOT_SCRIPT");
-      const std::string cmd = shell_quote(py ? py : PINARRAY_PYTHON_DEFAULT) + " " +
-                              shell_quote(sc ? sc : PINARRAY_SHAPES_PLOT_DEFAULT) + " " +
-                              shell_quote(jp) + " " + shell_quote(plot_path);
-      if (std::system(cmd.c_str()) != 0) {
-        std::fprintf(stderr, "pinarray-shapes: plotting failed: %s\n", cmd.c_str());
-        return 1;
-      }
     }
   }
   return 0;
