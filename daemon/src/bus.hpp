@@ -61,5 +61,7 @@ SendResult send_blocking(Bus& bus, const pa_frame& f, int64_t deadline_ns);
 // CLOCK_MONOTONIC and CLOCK_REALTIME in ns.
 int64_t mono_ns();
 int64_t real_ns();
+// Sleep until an absolute CLOCK_MONOTONIC time (TIMER_ABSTIME), again after a signal.
+void sleep_until_mono(int64_t t_ns);
 
 }  // namespace pinarrayd

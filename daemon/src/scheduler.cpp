@@ -5,7 +5,6 @@
 #include <sched.h>         // SCHED_FIFO, sched_param
 #include <sys/mman.h>      // mlockall
 #include <sys/resource.h>  // getrlimit, RLIMIT_MEMLOCK
-#include <time.h>          // clock_nanosleep, TIMER_ABSTIME
 #include <unistd.h>        // geteuid
 
 #include <algorithm>  // std::nth_element, std::max
@@ -13,17 +12,6 @@
 #include <cstdio>     // std::fprintf
 
 namespace pinarrayd {
-
-namespace {
-void sleep_until(int64_t t_ns) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(t_ns / 1000000000LL);
-  ts.tv_nsec = static_cast<long>(t_ns % 1000000000LL);
-  // EINTR: a signal woke us early; the deadline is absolute, so just sleep again.
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
-  }
-}
-}  // namespace
 
 Scheduler::Scheduler(Bus& bus, SchedulerConfig cfg) : bus_(bus), cfg_(cfg) {
   periods_.reserve(cfg_.period_window);
@@ -221,7 +209,7 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
         std::lock_guard<std::mutex> lk(mu_);
         if (stopping_) return;
       }
-      sleep_until(mono_ns() + 100000000LL);
+      sleep_until_mono(mono_ns() + 100000000LL);
     }
     // The loop sees the reopen count change and restarts the shape (once, whoever reopened).
     std::lock_guard<std::mutex> lk(mu_);
@@ -238,7 +226,7 @@ void Scheduler::run() {
   for (;;) {
     progress_.fetch_add(1, std::memory_order_relaxed);
     while (stall_.load()) {  // test hook: no progress, no frames
-      sleep_until(mono_ns() + 10000000LL);
+      sleep_until_mono(mono_ns() + 10000000LL);
       std::lock_guard<std::mutex> lk(mu_);
       if (stopping_) return;
     }
@@ -274,7 +262,7 @@ void Scheduler::run() {
       const int64_t now = mono_ns();
       // After idle the first frame goes at once if a whole period has passed since the last.
       if (!streaming) next = last_send == 0 ? now : std::max(now, last_send + t_msg);
-      if (next > now) sleep_until(next);
+      if (next > now) sleep_until_mono(next);
     }
     pa_frame f{};
     int64_t plan_id = 0;

@@ -3,7 +3,6 @@
 
 #include <pthread.h>  // pthread_setschedparam
 #include <sched.h>    // SCHED_FIFO
-#include <time.h>     // clock_nanosleep, TIMER_ABSTIME
 
 #include <algorithm>  // std::min, std::max
 #include <chrono>     // std::chrono::nanoseconds
@@ -14,13 +13,6 @@
 namespace pinarrayd {
 
 namespace {
-void sleep_until_mono(int64_t t_ns) {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(t_ns / 1000000000LL);
-  ts.tv_nsec = static_cast<long>(t_ns % 1000000000LL);
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
-  }
-}
 constexpr int64_t kSecond = 1000000000LL;
 }  // namespace
 
