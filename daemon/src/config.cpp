@@ -52,6 +52,19 @@ bool get(const toml::table& t, const char* key, T* out, std::string* err,
   return false;
 }
 
+// A window of the array on this bus (array.first_module / --first-module and module_count).
+std::string set_window(Config* cfg, int first, int count) {
+  const int rows = cfg->layout.rows, cols = cfg->layout.cols;
+  if (count < 1 || count > 127) return "module_count must be 1..127 (the node ids of one bus)";
+  if (first < 1 || first - 1 + count > rows * cols) {
+    return "first_module " + std::to_string(first) + " with module_count " + std::to_string(count) +
+           " is not inside the " + std::to_string(rows) + "x" + std::to_string(cols) +
+           " array's modules 1.." + std::to_string(rows * cols);
+  }
+  cfg->layout = Layout::window(rows, cols, first, count);
+  return "";
+}
+
 }  // namespace
 
 std::string load_config_file(const std::string& path, Config* cfg) {
@@ -95,7 +108,9 @@ std::string load_config_file(const std::string& path, Config* cfg) {
     }
   }
   if (const toml::table* t = root["array"].as_table()) {
-    if (!(err = unknown_keys(*t, {"rows", "cols", "level", "modules"}, "array.")).empty())
+    if (!(err = unknown_keys(
+              *t, {"rows", "cols", "level", "modules", "first_module", "module_count"}, "array."))
+             .empty())
       return path + ": " + err;
     int rows = cfg->layout.rows, cols = cfg->layout.cols;
     if (!get(*t, "rows", &rows, &err, "array.") || !get(*t, "cols", &cols, &err, "array.") ||
@@ -127,12 +142,27 @@ std::string load_config_file(const std::string& path, Config* cfg) {
             static_cast<uint8_t>(node), static_cast<uint8_t>(x), static_cast<uint8_t>(y)});
       }
     }
+    int first = 0, count = 0;
+    if (!get(*t, "first_module", &first, &err, "array.") ||
+        !get(*t, "module_count", &count, &err, "array.")) {
+      return path + ": " + err;
+    }
+    if (first != 0 || count != 0) {
+      if (t->get("modules")) return path + ": give array.modules or first_module/module_count";
+      err = set_window(cfg, first, count);
+      if (!err.empty()) return path + ": " + err;
+    }
   }
   (void)rows_set;
   if (const toml::table* t = root["lcm"].as_table()) {
-    if (!(err = unknown_keys(*t, {"url", "prefix", "status_hz", "array_hz"}, "lcm.")).empty())
+    if (!(err = unknown_keys(
+              *t, {"url", "prefix", "status_hz", "array_hz", "plan_channel", "command_channel"},
+              "lcm."))
+             .empty())
       return path + ": " + err;
     if (!get(*t, "url", &cfg->lcm_url, &err, "lcm.") ||
+        !get(*t, "plan_channel", &cfg->plan_channel, &err, "lcm.") ||
+        !get(*t, "command_channel", &cfg->command_channel, &err, "lcm.") ||
         !get(*t, "prefix", &cfg->prefix, &err, "lcm.") ||
         !get(*t, "status_hz", &cfg->status_hz, &err, "lcm.") ||
         !get(*t, "array_hz", &cfg->array_hz, &err, "lcm.")) {
@@ -166,6 +196,8 @@ std::string finish_config(Config* cfg) {
   if (!std::isfinite(cfg->level) || cfg->level < 0 || cfg->level > 65535.0 / 65536.0)
     return "level must be 0..1 stroke";
   if (cfg->prefix.size() > 64) return "prefix longer than 64 characters";
+  if (cfg->plan_channel.size() > 63 || cfg->command_channel.size() > 63)
+    return "plan_channel and command_channel: at most 63 characters (LCM's limit)";
   if (!(cfg->status_hz > 0 && cfg->status_hz <= 1000) ||
       !(cfg->array_hz >= 0 && cfg->array_hz <= 1000)) {
     return "status_hz must be in (0, 1000], array_hz in [0, 1000]";
@@ -184,7 +216,8 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   std::optional<std::string> bus, iface, url, prefix, mode;
   std::optional<double> t_msg;
   std::optional<int64_t> bitrate;
-  std::optional<int> rows, cols;
+  std::optional<int> rows, cols, first_module, module_count;
+  std::optional<std::string> plan_channel, command_channel;
   bool no_rt = false, hold = false, verbose = false, hooks = false, no_geom = false;
   app.add_option("--config,-c", config_path, "TOML configuration file")->check(CLI::ExistingFile);
   app.add_option("--bus", bus,
@@ -195,6 +228,14 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   app.add_option("--mode", mode, "periodic | bus-limited");
   app.add_option("--rows", rows, "array rows (raster layout)");
   app.add_option("--cols", cols, "array columns (raster layout)");
+  app.add_option("--first-module", first_module,
+                 "this bus holds modules first..first+count-1 of the array (1 + y * cols + x), "
+                 "as nodes 1..count");
+  app.add_option("--module-count", module_count, "modules on this bus (with --first-module)");
+  app.add_option("--plan-channel", plan_channel,
+                 "LCM channel of plans (default <prefix>PLAN; daemons of one array share it)");
+  app.add_option("--command-channel", command_channel,
+                 "LCM channel of commands (default <prefix>COMMAND)");
   app.add_option("--lcm-url", url, "LCM URL (default: LCM's own default, honours LCM_DEFAULT_URL)");
   app.add_option("--prefix", prefix, "LCM channel prefix (default PINARRAY_)");
   app.add_flag("--no-realtime", no_rt, "do not ask for SCHED_FIFO / mlockall");
@@ -227,6 +268,16 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
     const int c = cols ? *cols : cfg->layout.cols;
     cfg->layout = Layout::raster(r, c);
   }
+  if (first_module || module_count) {
+    const std::string err = set_window(cfg, first_module.value_or(1),
+                                       module_count.value_or(cfg->layout.rows * cfg->layout.cols));
+    if (!err.empty()) {
+      std::fprintf(stderr, "pinarrayd: %s\n", err.c_str());
+      return 2;
+    }
+  }
+  if (plan_channel) cfg->plan_channel = *plan_channel;
+  if (command_channel) cfg->command_channel = *command_channel;
   if (no_rt) cfg->realtime = false;
   if (hold) cfg->hold_on_exit = true;
   if (no_geom) cfg->send_geometry = false;

@@ -31,7 +31,18 @@ struct Config {
   bool verbose = false;
   bool test_hooks = false;  // SIGUSR1 stalls the sending thread, SIGUSR2 resumes (tests only)
 
+  std::string plan_channel;     // empty: <prefix>PLAN
+  std::string command_channel;  // empty: <prefix>COMMAND
+
   bool sim() const { return bus == "sim"; }
+  // Several daemons of one array (one per bus) share the plan and command channels: one plan
+  // drives every bus, each daemon sends its own modules' items.
+  std::string plan_channel_name() const {
+    return plan_channel.empty() ? prefix + "PLAN" : plan_channel;
+  }
+  std::string command_channel_name() const {
+    return command_channel.empty() ? prefix + "COMMAND" : command_channel;
+  }
 };
 
 // Read a TOML file into cfg; returns an error message, empty on success. Unknown keys are errors.

@@ -14,6 +14,10 @@
 
 namespace pinarrayd {
 
+namespace {
+constexpr int64_t kMaxStartAheadNs = 60000000000LL;  // plan_t.start_utime at most 60 s ahead
+}  // namespace
+
 Daemon::Daemon(Config cfg) : cfg_(std::move(cfg)) {}
 
 Daemon::~Daemon() {
@@ -54,8 +58,8 @@ std::string Daemon::start() {
   lcm_ = std::make_unique<lcm::LCM>(cfg_.lcm_url);
   if (!lcm_->good())
     return "LCM did not start (url '" + cfg_.lcm_url + "'; a multicast route is needed)";
-  lcm_->subscribe(cfg_.prefix + "PLAN", &Daemon::on_plan, this);
-  lcm_->subscribe(cfg_.prefix + "COMMAND", &Daemon::on_command, this);
+  lcm_->subscribe(cfg_.plan_channel_name(), &Daemon::on_plan, this);
+  lcm_->subscribe(cfg_.command_channel_name(), &Daemon::on_command, this);
 
   SchedulerConfig sc;
   sc.t_msg_ns = static_cast<int64_t>(std::llround(cfg_.t_msg_s * 1e9));
@@ -124,6 +128,17 @@ void Daemon::handle_plan_bytes(const void* buf, size_t n) {
   if (!r.ok) {
     reject(r.reason);
     return;
+  }
+  if (r.start_utime > 0) {
+    // The shared start on this host's monotonic clock (wall clocks agree across daemons when
+    // NTP/PTP runs; the monotonic clock does not jump while the plan waits).
+    const int64_t ahead_ns = r.start_utime * 1000 - real_ns();
+    if (ahead_ns > kMaxStartAheadNs) {
+      reject("start_utime " + std::to_string(ahead_ns / 1000000) +
+             " ms ahead of this host's clock (more than 60 s: clocks not synchronised?)");
+      return;
+    }
+    r.plan.start_ns = std::max<int64_t>(1, mono_ns() + ahead_ns);
   }
   {
     // The final shape: what the modules have been sent so far plus this whole plan.

@@ -20,6 +20,22 @@ Layout Layout::raster(int rows, int cols) {
   return l;
 }
 
+Layout Layout::window(int rows, int cols, int first_module, int count) {
+  Layout l;
+  l.rows = rows;
+  l.cols = cols;
+  if (rows < 1 || cols < 1 || count < 1 || count > 127 || first_module < 1 ||
+      first_module - 1 + count > rows * cols) {
+    return l;  // no modules: check() reports it, finish_config says why
+  }
+  for (int i = 0; i < count; ++i) {
+    const int m = first_module - 1 + i;
+    l.modules.push_back(ModulePlace{static_cast<uint8_t>(1 + i), static_cast<uint8_t>(m % cols),
+                                    static_cast<uint8_t>(m / cols)});
+  }
+  return l;
+}
+
 bool Layout::has_node(int node) const {
   for (const ModulePlace& m : modules) {
     if (m.node == node) return true;

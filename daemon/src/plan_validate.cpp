@@ -74,7 +74,7 @@ std::string check_plan_wire(const void* buf, size_t n) {
   if (static_cast<size_t>(slen) - 1 > kMaxSourceLen) return "plan: source longer than 256 bytes";
   if (b[pos + static_cast<size_t>(slen) - 1] != 0) return "plan: source not NUL-terminated";
   pos += static_cast<size_t>(slen);
-  pos += 1 + 1 + 2 + 2 + 8;  // display, clear_first, rows, cols, t_msg_s
+  pos += 1 + 1 + 2 + 2 + 8 + 8 + 1;  // display, clear_first, rows, cols, t_msg_s, start, addressing
   if (!need(4)) return "plan: truncated before num_items";
   const int64_t items = be(b + pos, 4);
   pos += 4;
@@ -257,11 +257,39 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
     r.reason = "source longer than 256 bytes";
     return r;
   }
+  if (p.start_utime < 0) {
+    r.reason = "start_utime " + std::to_string(p.start_utime) + " negative";
+    return r;
+  }
+  const bool by_module = p.addressing == pinarray::plan_t::ADDRESS_MODULE;
+  if (!by_module && p.addressing != pinarray::plan_t::ADDRESS_NODE) {
+    r.reason = "unknown addressing " + std::to_string(p.addressing);
+    return r;
+  }
+  if (by_module && (p.rows == 0 || p.cols == 0)) {
+    r.reason = "ADDRESS_MODULE needs the plan's rows and cols";
+    return r;
+  }
+  // ADDRESS_MODULE: module 1 + y * cols + x -> the node at (x, y) on this bus, 0 if none.
+  std::vector<uint8_t> node_of;
+  if (by_module) {
+    node_of.assign(static_cast<size_t>(layout.rows) * static_cast<size_t>(layout.cols), 0);
+    for (const ModulePlace& m : layout.modules) {
+      node_of[static_cast<size_t>(m.y) * static_cast<size_t>(layout.cols) + m.x] = m.node;
+    }
+  }
   const bool latched = p.display == pinarray::plan_t::DISPLAY_LATCHED;
   std::vector<pa_frame>& out = r.plan.frames;
+  std::vector<int32_t>& slots = r.plan.slots;
   out.reserve(p.items.size() + 2);
-  if (latched) out.push_back(control_frame(PA_K_CTL_CLEAR, 1));  // hold until LATCH
-  if (!latched && p.clear_first) out.push_back(control_frame(PA_K_CTL_CLEAR, 0));
+  slots.reserve(p.items.size() + 2);
+  int32_t slot = 0;  // every item has its time slot, sent here or not
+  auto put = [&](const pa_frame& f) {
+    out.push_back(f);
+    slots.push_back(slot++);
+  };
+  if (latched) put(control_frame(PA_K_CTL_CLEAR, 1));  // hold until LATCH
+  if (!latched && p.clear_first) put(control_frame(PA_K_CTL_CLEAR, 0));
   for (size_t i = 0; i < p.items.size(); ++i) {
     const int k = p.items[i].kind;
     if (latched && (k == PA_K_CTL_CLEAR || k == PA_K_CTL_LATCH)) {
@@ -269,18 +297,48 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
       out.clear();
       return r;
     }
+    pinarray::plan_item_t it = p.items[i];
+    const bool addressed =
+        !(k > PA_K_NONE && k < PA_K_COUNT && pa_kind_is_term(static_cast<uint8_t>(k))) &&
+        k != PA_K_CFG_ASSIGN && it.node != 0;
+    if (by_module && addressed) {
+      const int modules = p.rows * p.cols;
+      if (it.node < 1 || it.node > modules) {
+        r.reason = item_name(i, k) + ": module " + std::to_string(it.node) + " outside 1.." +
+                   std::to_string(modules);
+        out.clear();
+        return r;
+      }
+      it.node = node_of[static_cast<size_t>(it.node - 1)];
+      if (it.node == 0) {  // a module of another bus: its slot stays empty here
+        pa_frame f{};
+        std::string why;
+        pinarray::plan_item_t probe = p.items[i];
+        probe.node = 1;  // still check the fields: a bad plan is rejected on every bus alike
+        Layout any;
+        any.modules.push_back(ModulePlace{1, 0, 0});
+        if (!item_to_frame(probe, i, any, &f, &why)) {
+          r.reason = why;
+          out.clear();
+          return r;
+        }
+        ++slot;
+        continue;
+      }
+    }
     pa_frame f{};
-    if (!item_to_frame(p.items[i], i, layout, &f, &r.reason)) {
+    if (!item_to_frame(it, i, layout, &f, &r.reason)) {
       out.clear();
       return r;
     }
-    out.push_back(f);
+    put(f);
   }
-  if (latched) out.push_back(control_frame(PA_K_CTL_LATCH));
-  if (out.empty()) {
+  if (latched) put(control_frame(PA_K_CTL_LATCH));
+  if (p.items.empty() && out.empty()) {
     r.reason = "plan without frames (use command CANCEL to stop a plan)";
     return r;
   }
+  r.start_utime = p.start_utime;
   r.plan.id = p.plan_id;
   r.plan.t_msg_ns = static_cast<int64_t>(std::llround(p.t_msg_s * 1e9));
   r.ok = true;

@@ -22,8 +22,9 @@ constexpr double kMinTmsg = 0.0002, kMaxTmsg = 0.1;  // s
 
 struct PlanResult {
   bool ok = false;
-  std::string reason;  // why rejected
-  Plan plan;           // the frames to send, when ok
+  std::string reason;       // why rejected
+  Plan plan;                // the frames to send, when ok
+  int64_t start_utime = 0;  // plan_t.start_utime: the caller maps it to plan.start_ns
 };
 
 enum class CommandAction { Frame, Estop, Cancel };

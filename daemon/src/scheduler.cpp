@@ -13,6 +13,18 @@
 
 namespace pinarrayd {
 
+namespace {
+// Waits longer than this (a future start, an empty slot) sleep on the condition variable so a
+// new plan or stop() ends them; shorter ones sleep to the absolute deadline for precision.
+constexpr int64_t kLongWait = 2000000;    // ns
+constexpr int64_t kIdleWake = 100000000;  // ns: the loop runs at least this often (watchdog)
+
+std::chrono::steady_clock::time_point steady(int64_t mono_ns) {
+  // steady_clock is CLOCK_MONOTONIC on Linux (libstdc++), the clock of mono_ns().
+  return std::chrono::steady_clock::time_point(std::chrono::nanoseconds(mono_ns));
+}
+}  // namespace
+
 Scheduler::Scheduler(Bus& bus, SchedulerConfig cfg) : bus_(bus), cfg_(cfg) {
   periods_.reserve(cfg_.period_window);
 }
@@ -63,6 +75,8 @@ void Scheduler::submit_plan(Plan p) {
     if (plan_pos_ < plan_.frames.size()) ++counters_.plans_replaced;
     plan_ = std::move(p);
     plan_pos_ = 0;
+    anchor_ = true;
+    ++plan_gen_;
     counters_.current_plan_id = plan_.id;
     ++counters_.plans_started;
   }
@@ -88,6 +102,9 @@ void Scheduler::restart_shape() {
     std::lock_guard<std::mutex> lk(mu_);
     if (plan_.frames.empty()) return;
     plan_pos_ = 0;
+    anchor_ = true;
+    ++plan_gen_;
+    plan_.start_ns = 0;  // the shared start has passed: re-send at once
     ++counters_.restarts;
   }
   cv_.notify_all();
@@ -231,6 +248,9 @@ void Scheduler::run() {
       if (stopping_) return;
     }
     int64_t t_msg = cfg_.t_msg_ns;
+    const bool periodic = cfg_.mode == SchedMode::Periodic;
+    int64_t deadline = 0;  // periodic: when the frame picked next goes
+    uint64_t gen = 0;      // the plan generation that deadline was computed for
     const int64_t reopens = bus_.counters().reopens;
     {
       std::unique_lock<std::mutex> lk(mu_);
@@ -244,6 +264,9 @@ void Scheduler::run() {
                      bus_.name().c_str(), plan_.frames.size());
         if (!plan_.frames.empty()) {
           plan_pos_ = 0;
+          anchor_ = true;
+          ++plan_gen_;
+          plan_.start_ns = 0;
           ++counters_.restarts;
           streaming = false;
         }
@@ -256,27 +279,57 @@ void Scheduler::run() {
       }
       t_msg =
           plan_.t_msg_ns > 0 && plan_pos_ < plan_.frames.size() ? plan_.t_msg_ns : cfg_.t_msg_ns;
+      if (periodic) {
+        const int64_t now = mono_ns();
+        // After idle the first frame goes at once if a whole period has passed since the last.
+        if (!streaming) next = last_send == 0 ? now : std::max(now, last_send + t_msg);
+        deadline = next;
+        if (commands_.empty()) {
+          // A plan frame: on the plan's timeline, fixed when its first frame is picked (a
+          // shared start, or the next free period), never earlier than one T_msg after the
+          // previous frame. Behind the timeline (after a miss) frames keep T_msg apart and do
+          // not catch up in a burst; a skipped slot brings them back onto it.
+          const int64_t slot = plan_.slot(plan_pos_);
+          if (anchor_) {
+            anchor_ = false;
+            if (plan_.start_ns > 0) {
+              base_ = plan_.start_ns;
+              if (base_ + slot * t_msg < next) ++counters_.late_starts;
+            } else {
+              base_ = next - slot * t_msg;
+            }
+          }
+          deadline = std::max(next, base_ + slot * t_msg);
+        }
+      }
+      gen = plan_gen_;
     }
-    const bool periodic = cfg_.mode == SchedMode::Periodic;
     if (periodic) {
       const int64_t now = mono_ns();
-      // After idle the first frame goes at once if a whole period has passed since the last.
-      if (!streaming) next = last_send == 0 ? now : std::max(now, last_send + t_msg);
-      if (next > now) sleep_until_mono(next);
+      if (deadline - now > kLongWait) {
+        // A future start or an empty slot: wait where a new plan, a command or stop() wakes
+        // the loop (and the watchdog sees progress), then look again.
+        std::unique_lock<std::mutex> lk(mu_);
+        cv_.wait_until(lk, steady(std::min(deadline - kLongWait / 2, now + kIdleWake)));
+        continue;
+      }
+      if (deadline > now) sleep_until_mono(deadline);
     }
     pa_frame f{};
     int64_t plan_id = 0;
     {
-      // Pick after the sleep: a plan that arrived meanwhile replaces the old one's next frame.
+      // Pick after the sleep: a plan that arrived meanwhile replaces the old one's next frame
+      // (its own timeline decides when: look again unless that is now).
       std::lock_guard<std::mutex> lk(mu_);
       if (stopping_) return;
+      if (periodic && plan_gen_ != gen && commands_.empty()) continue;
       if (!next_frame(&f, &plan_id, &t_msg)) continue;
     }
     send_one(f, plan_id);
     const int64_t t = mono_ns();
     {
       std::lock_guard<std::mutex> lk(mu_);
-      if (streaming && last_send != 0) {
+      if (streaming && last_send != 0 && (!periodic || deadline == next)) {
         const int64_t dt = t - last_send;
         if (periods_.size() < cfg_.period_window) {
           periods_.push_back(dt);
@@ -289,11 +342,11 @@ void Scheduler::run() {
       if (periodic) {
         // Late by more than a period: count every slot lost and re-anchor, never catch up in
         // a burst (the modules would see frames closer than T_msg).
-        if (t > next + t_msg) {
-          counters_.deadline_misses += (t - next) / t_msg;
+        if (t > deadline + t_msg) {
+          counters_.deadline_misses += (t - deadline) / t_msg;
           next = t + t_msg;
         } else {
-          next += t_msg;
+          next = deadline + t_msg;
         }
       }
     }

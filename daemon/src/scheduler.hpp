@@ -19,6 +19,14 @@ struct Plan {
   int64_t id = 0;
   std::vector<pa_frame> frames;
   int64_t t_msg_ns = 0;  // 0: the scheduler's default
+  // Periodic mode: frame i goes at start + slots[i] * T_msg. Empty slots: 0, 1, 2, ... A gap
+  // is an item skipped for another bus: every daemon of a split array keeps the same timeline.
+  std::vector<int32_t> slots;
+  // CLOCK_MONOTONIC ns of slot 0 (plan_t.start_utime on this host's clock); 0: as soon as the
+  // period allows. Never earlier than one T_msg after the previous frame.
+  int64_t start_ns = 0;
+
+  int64_t slot(size_t i) const { return slots.empty() ? static_cast<int64_t>(i) : slots[i]; }
 };
 
 enum class SchedMode { Periodic, BusLimited };
@@ -45,7 +53,8 @@ struct SchedulerCounters {
   int64_t plans_started = 0;
   int64_t plans_replaced = 0;  // a plan arrived while the previous one still had frames
   int64_t plans_completed = 0;
-  int64_t restarts = 0;  // shape re-sent from its start after the bus came back
+  int64_t restarts = 0;     // shape re-sent from its start after the bus came back
+  int64_t late_starts = 0;  // plans whose start_ns had passed when their first frame could go
   int64_t current_plan_id = 0;
   int32_t queue_depth = 0;  // frames left in the current plan + pending commands
   bool realtime = false;    // SCHED_FIFO was granted
@@ -102,6 +111,9 @@ class Scheduler {
   std::deque<pa_frame> commands_;
   Plan plan_;
   size_t plan_pos_ = 0;
+  bool anchor_ = true;     // the current plan's timeline is fixed when its first frame is picked
+  int64_t base_ = 0;       // CLOCK_MONOTONIC ns of the current plan's slot 0
+  uint64_t plan_gen_ = 0;  // counts plan changes (new plan, restart) under mu_
   int64_t seen_reopens_ = 0;
   bool running_ = false;
   bool stopping_ = false;

@@ -28,6 +28,10 @@ pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const st
   m.rows = static_cast<int16_t>(p.rows);
   m.cols = static_cast<int16_t>(p.cols);
   m.t_msg_s = 0.0;
+  m.start_utime = 0;
+  // Setpoints name the module (1 + y * cols + x): right for any node map and for an array
+  // split over several daemons, each of which sends only its own modules' items.
+  m.addressing = pinarray::plan_t::ADDRESS_MODULE;
   m.num_items = static_cast<int32_t>(p.items.size());
   for (const pa_msg& it : p.items) {
     check_frame(it);  // never publish a frame the daemon would have to clamp

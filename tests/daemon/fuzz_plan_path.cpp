@@ -15,6 +15,7 @@ using namespace pinarrayd;
 namespace {
 
 const Layout kL = Layout::raster(4, 4);
+const Layout kW = Layout::window(4, 4, 5, 8);  // one bus of a split array: modules 5..12
 
 // Field values biased toward the edges of their ranges, where mistakes live.
 int32_t edge_value(std::mt19937_64& rng) {
@@ -69,6 +70,8 @@ pinarray::plan_t random_plan(std::mt19937_64& rng) {
   const double tm[] = {0, 0.001, 0.0001, 0.2, NAN, INFINITY, -0.005, 0.005};
   p.t_msg_s = rng() % 4 == 0 ? tm[rng() % 8] : 0;
   if (rng() % 16 == 0) p.source.assign(rng() % 400, 'x');
+  if (rng() % 2) p.addressing = static_cast<int8_t>(rng() % 8 == 0 ? rng() % 256 : 1);
+  if (rng() % 4 == 0) p.start_utime = static_cast<int64_t>(rng()) >> (rng() % 64);
   return p;
 }
 
@@ -105,7 +108,7 @@ void mutate(std::vector<uint8_t>& b, std::mt19937_64& rng) {
 TEST(FuzzPlanPath, MillionInputsNoCrashAndExactFrames) {
   std::mt19937_64 rng(20240531);
   const long kInputs = 1000000;
-  long accepted = 0, rejected = 0, frames = 0, cmd_ok = 0;
+  long accepted = 0, accepted_empty = 0, rejected = 0, frames = 0, cmd_ok = 0;
   pa_core core;
   pa_core_init(&core, 1, 1);
   pa_core_set_geometry(&core, 1, 2, 4, 4);
@@ -149,7 +152,7 @@ TEST(FuzzPlanPath, MillionInputsNoCrashAndExactFrames) {
       }
       continue;
     }
-    const PlanResult r = plan_from_bytes(b.data(), b.size(), kL);
+    const PlanResult r = plan_from_bytes(b.data(), b.size(), i % 3 == 0 ? kW : kL);
     if (!r.ok) {
       ++rejected;
       ASSERT_FALSE(r.reason.empty());
@@ -157,8 +160,12 @@ TEST(FuzzPlanPath, MillionInputsNoCrashAndExactFrames) {
       continue;
     }
     ++accepted;
-    ASSERT_FALSE(r.plan.frames.empty());
+    // Empty only when every item addressed a module of another bus.
+    if (r.plan.frames.empty()) ++accepted_empty;
     ASSERT_LE(r.plan.frames.size(), kMaxPlanItems + 2);
+    ASSERT_TRUE(r.plan.slots.size() == r.plan.frames.size());
+    for (size_t k = 1; k < r.plan.slots.size(); ++k)
+      ASSERT_GT(r.plan.slots[k], r.plan.slots[k - 1]);
     for (const pa_frame& f : r.plan.frames) {
       pa_msg m{};
       ASSERT_EQ(pa_decode(&f, &m), PA_OK) << "a frame that does not decode was accepted";
@@ -170,6 +177,7 @@ TEST(FuzzPlanPath, MillionInputsNoCrashAndExactFrames) {
               kInputs, accepted, rejected, frames, cmd_ok);
   // The generator must reach both sides of the validator, or the run proves little.
   EXPECT_GT(accepted, kInputs / 50);
+  EXPECT_LT(accepted_empty, accepted / 2);
   EXPECT_GT(rejected, kInputs / 5);
   EXPECT_GT(cmd_ok, 1000);
 }

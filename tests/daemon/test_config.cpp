@@ -96,3 +96,48 @@ TEST(Config, CommandLineOverridesFile) {
   EXPECT_EQ(parse({"--interface", "can0"}, &e), -1);
   EXPECT_EQ(e.bus, "socketcan");
 }
+
+TEST(Config, OneBusOfABiggerArray) {
+  Config c;
+  const std::string p = write(
+      "[array]\nrows = 64\ncols = 64\nfirst_module = 221\nmodule_count = 110\n"
+      "[lcm]\nprefix = \"PINARRAY_B2_\"\nplan_channel = \"PINARRAY_PLAN\"\n");
+  ASSERT_EQ(load_config_file(p, &c), "");
+  ASSERT_EQ(finish_config(&c), "");
+  ASSERT_EQ(c.layout.modules.size(), 110u);
+  EXPECT_EQ(c.layout.modules[0].node, 1);  // module 221 = (28, 3)
+  EXPECT_EQ(c.layout.modules[0].x, 28);
+  EXPECT_EQ(c.layout.modules[0].y, 3);
+  EXPECT_EQ(c.layout.modules[109].node, 110);  // module 330 = (9, 5)
+  EXPECT_EQ(c.layout.modules[109].x, 9);
+  EXPECT_EQ(c.layout.modules[109].y, 5);
+  EXPECT_EQ(c.plan_channel_name(), "PINARRAY_PLAN");
+  EXPECT_EQ(c.command_channel_name(), "PINARRAY_B2_COMMAND");
+
+  Config d;
+  ASSERT_EQ(parse({"--rows", "64", "--cols", "64", "--first-module", "4071", "--module-count", "26",
+                   "--plan-channel", "ALL_PLAN"},
+                  &d),
+            -1);
+  EXPECT_EQ(d.layout.modules.size(), 26u);
+  EXPECT_EQ(d.layout.modules.back().x, 63);
+  EXPECT_EQ(d.layout.modules.back().y, 63);
+  EXPECT_EQ(d.plan_channel_name(), "ALL_PLAN");
+
+  Config e;
+  EXPECT_NE(load_config_file(write("[array]\nrows = 4\ncols = 4\nfirst_module = 10\n"
+                                   "module_count = 8\n"),
+                             &e)
+                .find("not inside the 4x4 array"),
+            std::string::npos);
+  Config f;
+  EXPECT_NE(load_config_file(write("[array]\nrows = 64\ncols = 64\nfirst_module = 1\n"
+                                   "module_count = 128\n"),
+                             &f)
+                .find("1..127"),
+            std::string::npos);
+  Config g;
+  EXPECT_EQ(
+      parse({"--rows", "64", "--cols", "64", "--first-module", "4090", "--module-count", "10"}, &g),
+      2);
+}

@@ -47,6 +47,8 @@ inline pinarray::plan_t plan(std::vector<pinarray::plan_item_t> items, int8_t di
   p.rows = 4;
   p.cols = 4;
   p.t_msg_s = 0;
+  p.start_utime = 0;
+  p.addressing = pinarray::plan_t::ADDRESS_NODE;
   p.num_items = static_cast<int32_t>(items.size());
   p.items = std::move(items);
   return p;

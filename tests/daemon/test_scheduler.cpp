@@ -5,6 +5,7 @@
 #include <thread>  // std::this_thread::sleep_for
 #include <vector>  // std::vector
 
+#include "bus.hpp"           // mono_ns
 #include "scheduler.hpp"     // Scheduler
 #include "sim_bus.hpp"       // SimBus
 #include "test_helpers.hpp"  // testing_pa::frame
@@ -154,4 +155,59 @@ TEST(Scheduler, PerPlanPeriod) {
   p.t_msg_ns = 2000000;
   r.sched.submit_plan(p);
   EXPECT_TRUE(r.wait_count(20, 300)) << "20 frames at 2 ms take 40 ms, not a second";
+}
+
+TEST(Scheduler, SharedStartAndSkippedSlotsKeepTheTimeline) {
+  // Two buses, one plan: each scheduler sends only some slots, both anchored to one start.
+  // Frame k must go at start + slot_k * T_msg on either bus (the split array's timeline).
+  constexpr int64_t kT = 10000000;  // 10 ms: slots far apart next to a loaded host's jitter
+  Rig a(kT), b(kT);
+  Plan pa = make_plan(7, 4, 0), pb = make_plan(7, 3, 10);
+  pa.slots = {0, 1, 4, 5};  // bus a skips slots 2, 3 (modules on bus b)
+  pb.slots = {2, 3, 6};
+  const int64_t start = mono_ns() + 50000000;  // 50 ms ahead
+  pa.start_ns = pb.start_ns = start;
+  a.sched.submit_plan(pa);
+  b.sched.submit_plan(pb);
+  ASSERT_TRUE(a.wait_count(4, 1000));
+  ASSERT_TRUE(b.wait_count(3, 1000));
+  const auto sa = a.snapshot(), sb = b.snapshot();
+  // Not before its slot, and well within one period after it (the sleep is absolute).
+  auto check = [&](const std::vector<Sent>& s, const std::vector<int32_t>& slots) {
+    for (size_t i = 0; i < slots.size(); ++i) {
+      const int64_t due = start + slots[i] * kT;
+      EXPECT_GE(s[i].t, due) << "slot " << slots[i];
+      EXPECT_LT(s[i].t - due, kT / 2) << "slot " << slots[i] << " late by " << s[i].t - due;
+    }
+  };
+  check(sa, pa.slots);
+  check(sb, pb.slots);
+  EXPECT_EQ(a.sched.counters().late_starts, 0);
+}
+
+TEST(Scheduler, StartInThePastGoesAtOnceAndIsCounted) {
+  Rig r(2000000);
+  Plan p = make_plan(3, 2, 0);
+  p.start_ns = mono_ns() - 50000000;  // the plan arrived 50 ms after its start
+  const int64_t t0 = mono_ns();
+  r.sched.submit_plan(p);
+  ASSERT_TRUE(r.wait_count(2, 500));
+  const auto s = r.snapshot();
+  EXPECT_LT(s[0].t - t0, 2000000) << "a late plan must not wait";
+  EXPECT_GE(s[1].t - s[0].t, 2000000) << "and still keeps T_msg between its frames";
+  EXPECT_EQ(r.sched.counters().late_starts, 1);
+}
+
+TEST(Scheduler, NewPlanEndsTheWaitForAFutureStart) {
+  Rig r(2000000);
+  Plan far = make_plan(1, 1, 0);
+  far.start_ns = mono_ns() + 5000000000LL;  // 5 s ahead
+  r.sched.submit_plan(far);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(r.snapshot().size(), 0u);
+  const int64_t t0 = mono_ns();
+  r.sched.submit_plan(make_plan(2, 1, 5));  // latest wins, at once
+  ASSERT_TRUE(r.wait_count(1, 500));
+  EXPECT_EQ(r.snapshot()[0].plan, 2);
+  EXPECT_LT(r.snapshot()[0].t - t0, 5000000);
 }

@@ -160,3 +160,71 @@ TEST(Validate, Commands) {
   c.node = 99;
   EXPECT_FALSE(validate_command(c, kL).ok);
 }
+
+TEST(Validate, ModuleAddressingSendsOwnModulesAndKeepsEverySlot) {
+  // A 4x8 array split over two buses; this daemon holds modules 17..32 (rows 2 and 3) as nodes
+  // 1..16. One latched plan for the whole array: setpoints to modules 3, 20, 32, a term.
+  const Layout bus2 = Layout::window(4, 8, 17, 16);
+  ASSERT_EQ(bus2.check(), "");
+  plan_t p = plan({item(PA_K_SETPOINT, 3, {1000}), item(PA_K_SETPOINT, 20, {2000}),
+                   item(PA_K_T_DCT1D, 0, {500, 1}), item(PA_K_SETPOINT, 32, {3000})},
+                  plan_t::DISPLAY_LATCHED);
+  p.rows = 4;
+  p.cols = 8;
+  p.addressing = plan_t::ADDRESS_MODULE;
+  p.start_utime = 1700000000000000;
+  const PlanResult r = validate_plan(p, bus2);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_EQ(r.start_utime, p.start_utime);
+  // CLEAR(hold) 0, [module 3 elsewhere: slot 1 empty], 20 -> node 4 at slot 2, term 3,
+  // 32 -> node 16 at slot 4, LATCH 5: the same slots on every bus, so LATCH goes together.
+  ASSERT_EQ(r.plan.frames.size(), 5u);
+  EXPECT_EQ(r.plan.slots, (std::vector<int32_t>{0, 2, 3, 4, 5}));
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[1], frame(PA_K_SETPOINT, 4, {2000})));
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[3], frame(PA_K_SETPOINT, 16, {3000})));
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[4], frame(PA_K_CTL_LATCH, 0, {})));
+
+  // The other bus of the same array gets module 3 (node 3) and the term in the same slots.
+  const PlanResult r1 = validate_plan(p, Layout::window(4, 8, 1, 16));
+  ASSERT_TRUE(r1.ok) << r1.reason;
+  EXPECT_EQ(r1.plan.slots, (std::vector<int32_t>{0, 1, 3, 5}));
+  EXPECT_TRUE(testing_pa::same(r1.plan.frames[1], frame(PA_K_SETPOINT, 3, {1000})));
+
+  // A bus none of whose modules is addressed still accepts the plan (it replaces the old one).
+  plan_t only = plan({item(PA_K_SETPOINT, 3, {1000})});
+  only.rows = 4;
+  only.cols = 8;
+  only.addressing = plan_t::ADDRESS_MODULE;
+  const PlanResult none = validate_plan(only, bus2);
+  ASSERT_TRUE(none.ok) << none.reason;
+  EXPECT_TRUE(none.plan.frames.empty());
+}
+
+TEST(Validate, ModuleAddressingRejectsAlikeOnEveryBus) {
+  const Layout bus2 = Layout::window(4, 8, 17, 16);
+  plan_t p = plan({item(PA_K_SETPOINT, 33, {1000})});
+  p.rows = 4;
+  p.cols = 8;
+  p.addressing = plan_t::ADDRESS_MODULE;
+  PlanResult r = validate_plan(p, bus2);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.reason.find("module 33 outside 1..32"), std::string::npos) << r.reason;
+  // A bad field of a module on another bus is still an error here: all buses reject it.
+  p = plan({item(PA_K_SETPOINT, 3, {70000000})});
+  p.rows = 4;
+  p.cols = 8;
+  p.addressing = plan_t::ADDRESS_MODULE;
+  r = validate_plan(p, bus2);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.reason.find("VALUE"), std::string::npos) << r.reason;
+  p = plan({item(PA_K_SETPOINT, 3, {1000})});
+  p.addressing = 5;
+  EXPECT_NE(why(p).find("unknown addressing"), std::string::npos);
+  p = plan({item(PA_K_T_DCT1D, 0, {500, 1})});
+  p.start_utime = -1;
+  EXPECT_NE(why(p).find("start_utime"), std::string::npos);
+  p = plan({item(PA_K_SETPOINT, 3, {1000})});
+  p.rows = p.cols = 0;
+  p.addressing = plan_t::ADDRESS_MODULE;
+  EXPECT_NE(why(p).find("needs the plan's rows and cols"), std::string::npos);
+}

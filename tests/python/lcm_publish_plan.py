@@ -47,7 +47,10 @@ def main():
     plan.clear_first = True
     plan.rows, plan.cols = 16, 16
     plan.t_msg_s = 0.001
-    expect = {"plan_id": plan.plan_id, "source": plan.source, "items": []}
+    plan.start_utime = plan.utime + 250000
+    plan.addressing = pinarray.plan_t.ADDRESS_MODULE
+    expect = {"start_utime": plan.start_utime}
+    expect.update({"plan_id": plan.plan_id, "source": plan.source, "items": []})
     for k, fields, node, replace in plan_items(rng):
         it = pinarray.plan_item_t()
         it.kind = k.kind

@@ -104,6 +104,8 @@ TEST(LcmPlan, PythonPlanDecodesAndEncodesLikePinarrayProto) {
   EXPECT_EQ(plan.rows, 16);
   EXPECT_EQ(plan.cols, 16);
   EXPECT_EQ(plan.t_msg_s, 0.001);
+  EXPECT_EQ(plan.start_utime, rx.expect.at("start_utime").get<int64_t>());
+  EXPECT_EQ(plan.addressing, pinarray::plan_t::ADDRESS_MODULE);
   ASSERT_EQ(plan.num_items, (int32_t)plan.items.size());
   ASSERT_EQ(plan.items.size(), want.size());
 

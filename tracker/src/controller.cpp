@@ -85,6 +85,8 @@ pinarray::plan_t rbf_plan(const RbfTerm& t, int64_t plan_id, int64_t utime, int 
   p.rows = static_cast<int16_t>(rows);
   p.cols = static_cast<int16_t>(cols);
   p.t_msg_s = 0;
+  p.start_utime = 0;  // at once: the newest ball position matters, not a shared start
+  p.addressing = pinarray::plan_t::ADDRESS_NODE;
   pinarray::plan_item_t it{};
   it.kind = PA_K_T_RBF;
   it.node = 0;
