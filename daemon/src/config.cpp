@@ -214,7 +214,7 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   CLI::App app{"pinarrayd: owns the CAN bus of a pin array; sends planned frames every T_msg"};
   std::string config_path;
   std::optional<std::string> bus, iface, url, prefix, mode;
-  std::optional<double> t_msg;
+  std::optional<double> t_msg, status_hz, array_hz;
   std::optional<int64_t> bitrate;
   std::optional<int> rows, cols, first_module, module_count;
   std::optional<std::string> plan_channel, command_channel;
@@ -238,6 +238,8 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
                  "LCM channel of commands (default <prefix>COMMAND)");
   app.add_option("--lcm-url", url, "LCM URL (default: LCM's own default, honours LCM_DEFAULT_URL)");
   app.add_option("--prefix", prefix, "LCM channel prefix (default PINARRAY_)");
+  app.add_option("--status-hz", status_hz, "status_t rate (default 10)");
+  app.add_option("--array-hz", array_hz, "array_state_t rate of the sim bus, 0 = off (default 30)");
   app.add_flag("--no-realtime", no_rt, "do not ask for SCHED_FIFO / mlockall");
   app.add_flag("--hold-on-exit", hold, "broadcast CONTROL HOLD before exiting");
   app.add_flag("--no-geometry", no_geom, "do not send CFG_GEOMETRY to every module at startup");
@@ -263,6 +265,8 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   if (mode) cfg->mode = *mode;
   if (url) cfg->lcm_url = *url;
   if (prefix) cfg->prefix = *prefix;
+  if (status_hz) cfg->status_hz = *status_hz;
+  if (array_hz) cfg->array_hz = *array_hz;
   if (rows || cols) {
     const int r = rows ? *rows : cfg->layout.rows;
     const int c = cols ? *cols : cfg->layout.cols;

@@ -129,6 +129,11 @@ void Daemon::handle_plan_bytes(const void* buf, size_t n) {
     reject(r.reason);
     return;
   }
+  if (r.start_utime > 0 && r.plan.id == shared_plan_id_ && r.start_utime == shared_plan_start_) {
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.plans_duplicate;  // this daemon has it already: keep its timeline going
+    return;
+  }
   if (r.start_utime > 0) {
     // The shared start on this host's monotonic clock (wall clocks agree across daemons when
     // NTP/PTP runs; the monotonic clock does not jump while the plan waits).
@@ -140,15 +145,25 @@ void Daemon::handle_plan_bytes(const void* buf, size_t n) {
     }
     r.plan.start_ns = std::max<int64_t>(1, mono_ns() + ahead_ns);
   }
+  shared_plan_id_ = r.start_utime > 0 ? r.plan.id : 0;
+  shared_plan_start_ = r.start_utime;
+  // The final shape: what the modules have been sent so far plus this whole plan. It costs
+  // frames x modules core updates, so the plan goes to the scheduler first and the prediction
+  // is worked out from a copy of the shadow taken just before (nothing of the new plan in it).
+  std::vector<pa_core> predicted;
   {
-    // The final shape: what the modules have been sent so far plus this whole plan.
     std::lock_guard<std::mutex> lk(mu_);
-    predicted_ = shadow_;
-    for (const pa_frame& f : r.plan.frames) {
-      for (pa_core& c : predicted_) pa_core_handle(&c, &f);
-    }
+    predicted = shadow_;
   }
+  const std::vector<pa_frame> frames = r.plan.frames;
   sched_->submit_plan(std::move(r.plan));
+  for (const pa_frame& f : frames) {
+    for (pa_core& c : predicted) pa_core_handle(&c, &f);
+  }
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    predicted_ = std::move(predicted);
+  }
 }
 
 void Daemon::handle_command_bytes(const void* buf, size_t n) {
@@ -259,6 +274,8 @@ void Daemon::publish_status() {
     s.plans_rejected = counters_.plans_rejected;
     s.last_plan_id = counters_.last_plan_id;
     s.last_plan_first_frame_utime = counters_.last_plan_first_frame_utime;
+    s.late_starts = sc.late_starts;
+    s.catch_up_frames = sc.catch_up_frames;
     s.last_reject_reason = counters_.last_reject_reason;
   }
   s.frames_dropped = bc.rx_dropped;

@@ -25,7 +25,8 @@ struct DaemonCounters {
   int64_t commands_received = 0;
   int64_t feedback_published = 0;
   int64_t heartbeat_mismatches = 0;  // module built with another layout version/hash
-  int64_t last_plan_id = 0;          // newest plan whose first frame went out, and when (us)
+  int64_t plans_duplicate = 0;  // the same shared-start plan again (multicast repeats): ignored
+  int64_t last_plan_id = 0;     // newest plan whose first frame went out, and when (us)
   int64_t last_plan_first_frame_utime = 0;
   std::string last_reject_reason;
 };
@@ -81,6 +82,9 @@ class Daemon {
   std::thread rx_thread_;
   bool started_ = false;
   int64_t last_reject_log_ns_ = 0;
+  // The newest accepted plan with a shared start: (plan_id, start_utime). Senders repeat such a
+  // plan to reach every daemon over lossy multicast; a repeat must not restart it.
+  int64_t shared_plan_id_ = 0, shared_plan_start_ = 0;
   int suppressed_rejects_ = 0;
 };
 

@@ -288,7 +288,9 @@ void Scheduler::run() {
           // A plan frame: on the plan's timeline, fixed when its first frame is picked (a
           // shared start, or the next free period), never earlier than one T_msg after the
           // previous frame. Behind the timeline (after a miss) frames keep T_msg apart and do
-          // not catch up in a burst; a skipped slot brings them back onto it.
+          // not catch up in a burst; a skipped slot brings them back onto it. A plan with a
+          // shared start is one timeline for several buses: behind it, frames go T_msg / 2
+          // apart until this bus is back with the others.
           const int64_t slot = plan_.slot(plan_pos_);
           if (anchor_) {
             anchor_ = false;
@@ -299,7 +301,12 @@ void Scheduler::run() {
               base_ = next - slot * t_msg;
             }
           }
-          deadline = std::max(next, base_ + slot * t_msg);
+          const int64_t on_time = base_ + slot * t_msg;
+          deadline = std::max(next, on_time);
+          if (plan_.start_ns > 0 && streaming && on_time < next) {
+            deadline = std::max(on_time, last_send + t_msg / 2);
+            ++counters_.catch_up_frames;
+          }
         }
       }
       gen = plan_gen_;
@@ -329,7 +336,7 @@ void Scheduler::run() {
     const int64_t t = mono_ns();
     {
       std::lock_guard<std::mutex> lk(mu_);
-      if (streaming && last_send != 0 && (!periodic || deadline == next)) {
+      if (streaming && last_send != 0 && (!periodic || deadline == next)) {  // not a gap
         const int64_t dt = t - last_send;
         if (periods_.size() < cfg_.period_window) {
           periods_.push_back(dt);
@@ -341,7 +348,8 @@ void Scheduler::run() {
       }
       if (periodic) {
         // Late by more than a period: count every slot lost and re-anchor, never catch up in
-        // a burst (the modules would see frames closer than T_msg).
+        // a burst (the modules would see frames closer than T_msg; a shared-start plan
+        // regains its timeline at T_msg / 2, above).
         if (t > deadline + t_msg) {
           counters_.deadline_misses += (t - deadline) / t_msg;
           next = t + t_msg;

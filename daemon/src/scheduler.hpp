@@ -53,8 +53,9 @@ struct SchedulerCounters {
   int64_t plans_started = 0;
   int64_t plans_replaced = 0;  // a plan arrived while the previous one still had frames
   int64_t plans_completed = 0;
-  int64_t restarts = 0;     // shape re-sent from its start after the bus came back
-  int64_t late_starts = 0;  // plans whose start_ns had passed when their first frame could go
+  int64_t restarts = 0;         // shape re-sent from its start after the bus came back
+  int64_t late_starts = 0;      // plans whose start_ns had passed when their first frame could go
+  int64_t catch_up_frames = 0;  // frames sent T_msg / 2 apart to regain a shared timeline
   int64_t current_plan_id = 0;
   int32_t queue_depth = 0;  // frames left in the current plan + pending commands
   bool realtime = false;    // SCHED_FIFO was granted

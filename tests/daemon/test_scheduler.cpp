@@ -185,17 +185,23 @@ TEST(Scheduler, SharedStartAndSkippedSlotsKeepTheTimeline) {
   EXPECT_EQ(a.sched.counters().late_starts, 0);
 }
 
-TEST(Scheduler, StartInThePastGoesAtOnceAndIsCounted) {
-  Rig r(2000000);
-  Plan p = make_plan(3, 2, 0);
-  p.start_ns = mono_ns() - 50000000;  // the plan arrived 50 ms after its start
+TEST(Scheduler, LateSharedStartGoesAtOnceThenCatchesUpAtHalfPeriods) {
+  // The plan reached this daemon 40 ms after its shared start: it goes at once (counted), then
+  // T_msg / 2 apart until it is back on the timeline the other buses keep, then T_msg apart.
+  constexpr int64_t kT = 4000000;  // 4 ms
+  Rig r(kT);
+  Plan p = make_plan(3, 40, 0);
+  p.start_ns = mono_ns() - 40000000;
   const int64_t t0 = mono_ns();
   r.sched.submit_plan(p);
-  ASSERT_TRUE(r.wait_count(2, 500));
+  ASSERT_TRUE(r.wait_count(40, 2000));
   const auto s = r.snapshot();
-  EXPECT_LT(s[0].t - t0, 2000000) << "a late plan must not wait";
-  EXPECT_GE(s[1].t - s[0].t, 2000000) << "and still keeps T_msg between its frames";
+  EXPECT_LT(s[0].t - t0, 20000000) << "a late plan must not wait for anything";
+  for (size_t i = 1; i < s.size(); ++i) EXPECT_GE(s[i].t - s[i - 1].t, kT / 2) << i;
+  // Back on the timeline well before the end (10 slots behind, half a period gained a frame).
+  EXPECT_NEAR(static_cast<double>(s[39].t - (p.start_ns + 39 * kT)), 0.0, 3.0e6);
   EXPECT_EQ(r.sched.counters().late_starts, 1);
+  EXPECT_GE(r.sched.counters().catch_up_frames, 15);
 }
 
 TEST(Scheduler, NewPlanEndsTheWaitForAFutureStart) {

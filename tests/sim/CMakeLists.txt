@@ -47,3 +47,11 @@ if(TARGET pinarrayd)
   gtest_discover_tests(vcan_sim_hil DISCOVERY_TIMEOUT 60 PROPERTIES RESOURCE_LOCK vcan LABELS vcan)
   pinarray_vcan_test(vcan_sim_hil)
 endif()
+
+# The daemons backend: 1 ... 38 pinarrayd processes on real LCM, in real time (about 80 s).
+if(TARGET pinarrayd)
+  add_executable(test_sim_fleet test_fleet.cpp)
+  target_link_libraries(test_sim_fleet PRIVATE pinarray_experiments GTest::gtest_main)
+  target_compile_options(test_sim_fleet PRIVATE ${PINARRAY_WARNINGS})
+  gtest_discover_tests(test_sim_fleet PROPERTIES LABELS "sim;long;daemons" TIMEOUT 300)
+endif()

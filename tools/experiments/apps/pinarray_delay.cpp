@@ -26,8 +26,16 @@ int main(int argc, char** argv) {
   app.add_option("--n-binary", n_binary, "array sizes for the binary refresh");
   app.add_option("--n-wave", n_wave, "array sizes for the traveling wave");
   app.add_option("--t-msg-ms", t_msg_ms, "message periods of the binary refresh (the wave uses 5)");
-  app.add_option("--methods", methods, "sequential and/or broadcast")
-      ->check(CLI::IsMember({"sequential", "broadcast"}));
+  app.add_option("--methods", methods,
+                 "sequential, broadcast, latched (binary: setpoints, then one LATCH on all buses)")
+      ->check(CLI::IsMember({"sequential", "broadcast", "latched"}));
+  std::string backend = "sim";
+  app.add_option("--backend", backend,
+                 "sim: the in-process simulator (N20 motors, simulated time); daemons: one "
+                 "pinarrayd per bus, one plan with a shared start, real time")
+      ->check(CLI::IsMember({"sim", "daemons"}));
+  app.add_option("--pinarrayd", o.pinarrayd, "daemons: the pinarrayd binary");
+  app.add_flag("--daemons-realtime", o.daemons_realtime, "daemons: SCHED_FIFO in every daemon");
   app.add_flag("--scale", scale,
                "wave up to 4,096 modules over up to 38 buses (sequential while tau < 0.8 T)");
   app.add_option("--cycles", o.cycles, "binary: 0 -> 1 -> 0 refresh cycles per point");
@@ -45,8 +53,11 @@ int main(int argc, char** argv) {
 
   std::vector<SendMethod> ms;
   for (const std::string& m : methods) {
-    ms.push_back(m == "broadcast" ? SendMethod::Broadcast : SendMethod::Sequential);
+    ms.push_back(m == "broadcast" ? SendMethod::Broadcast
+                 : m == "latched" ? SendMethod::Latched
+                                  : SendMethod::Sequential);
   }
+  o.backend = backend == "daemons" ? Backend::Daemons : Backend::InProcess;
   o.methods = ms;
   const Progress prog = [&](const std::string& what, int done, int total) {
     if (!quiet) std::fprintf(stderr, "[%3d/%3d] %s\n", done, total, what.c_str());

@@ -81,6 +81,71 @@ void measure(DelayPoint& p, const std::vector<double>& x, const std::vector<doub
   p.tau_std_s = taus.size() > 1 ? std::sqrt(s / static_cast<double>(taus.size() - 1)) : 0.0;
 }
 
+}  // namespace
+
+std::vector<DelayFrame> binary_frames(SendMethod method, int n, double v, bool latch_frames) {
+  std::vector<DelayFrame> out;
+  if (method == SendMethod::Broadcast) {
+    // One DCT term t = 0 with replace: every module's accumulator := a_0.
+    pa_msg m{};
+    m.kind = PA_K_T_DCT1D;
+    m.replace = 1;
+    m.f[PA_T_DCT1D_A] = static_cast<int32_t>(std::lround(v * 16384.0));
+    m.f[PA_T_DCT1D_T] = 0;
+    out.push_back({m, -1});
+    return out;
+  }
+  const bool latched = method == SendMethod::Latched && latch_frames;
+  if (latched) {
+    pa_msg c{};
+    c.kind = PA_K_CTL_CLEAR;
+    c.f[PA_CTL_CLEAR_HOLD] = 1;  // hold the display until LATCH
+    out.push_back({c, -1});
+  }
+  for (int i = 0; i < n; ++i) {
+    pa_msg m{};
+    m.kind = PA_K_SETPOINT;
+    m.f[PA_SETPOINT_VALUE] = static_cast<int32_t>(std::lround(v * 65536.0));
+    out.push_back({m, i});
+  }
+  if (latched) {
+    pa_msg l{};
+    l.kind = PA_K_CTL_LATCH;
+    out.push_back({l, -1});
+  }
+  return out;
+}
+
+DelayFrame wave_frame(const DelayOptions& o, SendMethod method, int n, double t_msg, int64_t j) {
+  const double T = o.wave_period_s, v = 2 * kPi / T;
+  pa_msg m{};
+  if (method == SendMethod::Broadcast) {
+    // f_n = a sin(k n) + b cos(k n) with a = cos(v t), b = -sin(v t): sin(k n - v t).
+    const double t = static_cast<double>(j) * t_msg;
+    m.kind = PA_K_T_WAVE;
+    m.replace = 1;
+    const double turns = 1.0 / (4.0 * (n - 1));  // k_N in turns per module, Q32
+    m.f[PA_T_WAVE_K] = static_cast<int32_t>(
+        static_cast<uint32_t>(std::llround(turns * 4294967296.0) & 0xFFFFFFFFll));
+    m.f[PA_T_WAVE_A] =
+        static_cast<int32_t>(std::lround(o.wave_amplitude * std::cos(v * t) * 16384));
+    m.f[PA_T_WAVE_B] =
+        static_cast<int32_t>(std::lround(-o.wave_amplitude * std::sin(v * t) * 16384));
+    return {m, -1};
+  }
+  // The sequential display of the same wave: the shape at the start of each sweep, one
+  // module per T_msg (module N - 1 hears of it (N - 1) T_msg after module 0).
+  const double k_n = kPi / (2.0 * (n - 1));  // rad per module: the last one a quarter turn on
+  const int mod = static_cast<int>(j % n);
+  const double ts = static_cast<double>(j - mod) * t_msg;
+  m.kind = PA_K_SETPOINT;
+  m.f[PA_SETPOINT_VALUE] =
+      static_cast<int32_t>(std::lround(o.wave_amplitude * std::sin(k_n * mod - v * ts) * 65536));
+  return {m, mod};
+}
+
+namespace {
+
 DelayPoint run_binary(const DelayOptions& o, SendMethod method, int n, double t_msg) {
   DelayPoint p;
   sim::SimArray a(array_for(o, n, false));
@@ -94,28 +159,23 @@ DelayPoint run_binary(const DelayOptions& o, SendMethod method, int n, double t_
     if (m == last) s1.ev.emplace_back(t, hu);  // both when n == 1
   };
   const int64_t tm = ns(t_msg);
-  const int64_t h = std::max<int64_t>(n, 2) * tm;  // each pattern held for the sweep's length
+  // Each pattern is held for the sweep's length (and the latched plan's CLEAR and LATCH).
+  const int64_t h = (std::max<int64_t>(n, 2) + (method == SendMethod::Latched ? 2 : 0)) * tm;
   const int64_t t0 = 10 * kMs;
   const int changes = 2 * o.cycles;
   for (int j = 0; j < changes; ++j) {
     const double v = j % 2 == 0 ? o.binary_height : 0.0;
     const int64_t tj = t0 + j * h;
-    pa_msg m{};
-    if (method == SendMethod::Broadcast) {
-      // One DCT term t = 0 with replace: every module's accumulator := a_0.
-      m.kind = PA_K_T_DCT1D;
-      m.replace = 1;
-      m.f[PA_T_DCT1D_A] = static_cast<int32_t>(std::lround(v * 16384.0));
-      m.f[PA_T_DCT1D_T] = 0;
-      a.send(-1, m, tj);
-    } else {
-      m.kind = PA_K_SETPOINT;
-      for (int i = 0; i < n; ++i) {
-        const sim::Placement pl = a.placement(i);
+    const std::vector<DelayFrame> fr = binary_frames(method, n, v, true);
+    for (size_t i = 0; i < fr.size(); ++i) {
+      pa_msg m = fr[i].msg;
+      int bus = -1;  // all buses
+      if (fr[i].module >= 0) {
+        const sim::Placement pl = a.placement(fr[i].module);
+        bus = pl.bus;
         m.node = pl.node;
-        m.f[PA_SETPOINT_VALUE] = static_cast<int32_t>(std::lround(v * 65536.0));
-        a.send(pl.bus, m, tj + i * tm);
       }
+      a.send(bus, m, tj + static_cast<int64_t>(i) * tm);
     }
   }
   const int64_t t_end = t0 + changes * h + h;
@@ -148,35 +208,16 @@ DelayPoint run_wave(const DelayOptions& o, SendMethod method, int n, double t_ms
   const int64_t tm = ns(t_msg);
   const int total_periods = 2 + o.windows;  // settle, windows, room for the lag
   const auto frames = static_cast<int64_t>(std::ceil(total_periods * T / t_msg)) + 1;
-  const double k_n = kPi / (2.0 * (n - 1));  // rad per module: the last one a quarter turn on
   for (int64_t j = 0; j < frames; ++j) {
-    pa_msg m{};
-    const int64_t tj = t_start + j * tm;
-    if (method == SendMethod::Broadcast) {
-      // f_n = a sin(k n) + b cos(k n) with a = cos(v t), b = -sin(v t): sin(k n - v t).
-      const double t = static_cast<double>(j) * t_msg;
-      m.kind = PA_K_T_WAVE;
-      m.replace = 1;
-      const double turns = 1.0 / (4.0 * (n - 1));  // k_N in turns per module, Q32
-      m.f[PA_T_WAVE_K] = static_cast<int32_t>(
-          static_cast<uint32_t>(std::llround(turns * 4294967296.0) & 0xFFFFFFFFll));
-      m.f[PA_T_WAVE_A] =
-          static_cast<int32_t>(std::lround(o.wave_amplitude * std::cos(v * t) * 16384));
-      m.f[PA_T_WAVE_B] =
-          static_cast<int32_t>(std::lround(-o.wave_amplitude * std::sin(v * t) * 16384));
-      a.send(-1, m, tj);
-    } else {
-      // The sequential display of the same wave: the shape at the start of each sweep, one
-      // module per T_msg (module N - 1 hears of it (N - 1) T_msg after module 0).
-      const int mod = static_cast<int>(j % n);
-      const double ts = static_cast<double>(j - mod) * t_msg;
-      const sim::Placement pl = a.placement(mod);
-      m.kind = PA_K_SETPOINT;
+    const DelayFrame fr = wave_frame(o, method, n, t_msg, j);
+    pa_msg m = fr.msg;
+    int bus = -1;
+    if (fr.module >= 0) {
+      const sim::Placement pl = a.placement(fr.module);
+      bus = pl.bus;
       m.node = pl.node;
-      m.f[PA_SETPOINT_VALUE] = static_cast<int32_t>(
-          std::lround(o.wave_amplitude * std::sin(k_n * mod - v * ts) * 65536));
-      a.send(pl.bus, m, tj);
     }
+    a.send(bus, m, t_start + j * tm);
   }
   std::vector<double> e0, e1;
   const int64_t rec0 = t_start;
@@ -221,10 +262,16 @@ const char* kind_name(DelayKind k) {
   return k == DelayKind::Binary ? "binary" : "wave";
 }
 const char* method_name(SendMethod m) {
-  return m == SendMethod::Broadcast ? "broadcast" : "sequential";
+  return m == SendMethod::Broadcast ? "broadcast"
+         : m == SendMethod::Latched ? "latched"
+                                    : "sequential";
+}
+const char* backend_name(Backend b) {
+  return b == Backend::Daemons ? "daemons" : "in-process";
 }
 
 double predicted_delay(DelayKind k, SendMethod m, int n, double t_msg_s, double wave_period_s) {
+  // Latched: every module changes at the one LATCH frame, on every bus at the same time.
   const double seq = m == SendMethod::Sequential ? t_msg_s * (n - 1) : 0.0;
   return k == DelayKind::Binary ? seq : wave_period_s / 4 + seq;
 }
@@ -239,9 +286,15 @@ DelayPoint run_delay_point(const DelayOptions& o, SendMethod m, int n, double t_
              " T: a periodic signal's delay is only defined modulo T";
   } else if (o.kind == DelayKind::Wave && n < 2) {
     p.note = "the traveling wave needs N >= 2";
+  } else if (o.kind == DelayKind::Wave && m == SendMethod::Latched) {
+    throw std::invalid_argument("latched is a binary-refresh method (a wave is a stream)");
+  } else if (o.backend == Backend::Daemons) {
+    p = o.kind == DelayKind::Binary ? run_binary_daemons(o, m, n, t_msg_s)
+                                    : run_wave_daemons(o, m, n, t_msg_s);
   } else {
     p = o.kind == DelayKind::Binary ? run_binary(o, m, n, t_msg_s) : run_wave(o, m, n, t_msg_s);
   }
+  p.backend = o.backend;
   p.kind = o.kind;
   p.method = m;
   p.n = n;
@@ -312,7 +365,8 @@ nlohmann::json to_json(const DelayResult& r) {
                   {"windows", o.windows},
                   {"max_per_bus", o.max_per_bus},
                   {"bitrate", o.bitrate},
-                  {"seed", o.seed}};
+                  {"seed", o.seed},
+                  {"backend", backend_name(o.backend)}};
   j["points"] = nlohmann::json::array();
   for (const DelayPoint& p : r.points) {
     nlohmann::json q = {{"method", method_name(p.method)},
@@ -323,7 +377,12 @@ nlohmann::json to_json(const DelayResult& r) {
                         {"predicted_s", p.predicted_s},
                         {"sim_s", p.sim_s},
                         {"wall_s", p.wall_s},
-                        {"frames", p.frames}};
+                        {"frames", p.frames},
+                        {"backend", backend_name(p.backend)},
+                        {"late_starts", p.late_starts},
+                        {"deadline_misses", p.deadline_misses},
+                        {"catch_up_frames", p.catch_up_frames},
+                        {"plan_repeats", p.plan_repeats}};
     if (p.measured) {
       q["tau_s"] = p.tau_s;
       q["tau_mean_s"] = p.tau_mean_s;
@@ -356,7 +415,11 @@ std::string to_table(const DelayResult& r) {
   std::snprintf(buf, sizeof buf, "%-10s %6s %5s %6s %10s %9s %10s %9s %10s %9s\n", "method", "N",
                 "buses", "T_msg", "tau[ms]", "std[ms]", "pred[ms]", "diff[ms]", "phase[ms]",
                 "sim/wall");
-  os << kind_name(r.options.kind) << " delay experiment\n" << buf;
+  os << kind_name(r.options.kind) << " delay experiment ("
+     << (r.options.backend == Backend::Daemons ? "one pinarrayd per bus, real time"
+                                               : "in-process simulator")
+     << ")\n"
+     << buf;
   for (const DelayPoint& p : r.points) {
     if (!p.measured) {
       std::snprintf(buf, sizeof buf, "%-10s %6d %5d %6.1f %10s %9s %10.1f  (%s)\n",

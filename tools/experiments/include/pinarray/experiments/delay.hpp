@@ -8,15 +8,25 @@
 
 #include <nlohmann/json.hpp>  // nlohmann::json
 
+#include "pinarray/protocol.h"  // pa_msg
+
 namespace pinarray::experiments {
 
 enum class DelayKind {
   Binary,  // refresh between the uniform patterns 0 and 1: delay of the computed input (Fig. 4)
   Wave     // traveling wave f_n = sin(k_N x_n - v t): delay of the shaft positions (Fig. 6)
 };
-enum class SendMethod { Sequential, Broadcast };
+// Latched: the sequential setpoints under CLEAR(hold), then one LATCH (binary refresh only):
+// every module of every bus changes together.
+enum class SendMethod { Sequential, Broadcast, Latched };
+// Where the array runs. InProcess: the simulator's buses and N20 motor model in simulated time.
+// Daemons: one pinarrayd per bus (--bus sim, first-order actuators) in real time, all driven by
+// one plan over LCM with a shared start (plan_t.start_utime, ADDRESS_MODULE); positions of the
+// first and last module from their FEEDBACK frames every 10 ms.
+enum class Backend { InProcess, Daemons };
 const char* kind_name(DelayKind k);
 const char* method_name(SendMethod m);
+const char* backend_name(Backend b);
 
 // Progress: what is running, how many points are done of how many.
 using Progress = std::function<void(const std::string& what, int done, int total)>;
@@ -41,6 +51,9 @@ struct DelayOptions {
   int max_per_bus = 110;  // modules per bus: a new bus every 110 modules
   int64_t bitrate = 1000000;
   uint64_t seed = 1;
+  Backend backend = Backend::InProcess;
+  std::string pinarrayd;          // Daemons: the binary (empty: this build's, else from PATH)
+  bool daemons_realtime = false;  // Daemons: SCHED_FIFO in each (tens of daemons, two cores)
 };
 
 struct DelayPoint {
@@ -66,6 +79,11 @@ struct DelayPoint {
   double sim_s = 0;        // simulated seconds
   double wall_s = 0;       // wall-clock seconds it took
   int64_t frames = 0;      // frames delivered on all buses
+  Backend backend = Backend::InProcess;
+  int64_t late_starts = 0;      // daemons: plans that reached a daemon after their shared start
+  int64_t deadline_misses = 0;  // daemons: summed over the daemons
+  int64_t catch_up_frames = 0;  // daemons: frames sent early to regain the shared timeline
+  int plan_repeats = 0;         // daemons: plans published again because a daemon had missed them
 };
 
 struct AlphaFit {
@@ -80,6 +98,22 @@ struct DelayResult {
   std::vector<DelayPoint> points;
   std::vector<AlphaFit> alpha;  // per method and T_msg with >= 2 measured points, tau > 0
 };
+
+// One frame of an experiment: the message, and the module (0-based raster index) a setpoint is
+// for, -1 for a broadcast frame. The backend maps the module to its bus and node.
+struct DelayFrame {
+  pa_msg msg;
+  int module;
+};
+// The binary refresh to pattern v (strokes above the level): one DCT term (broadcast) or one
+// setpoint per module in module order (sequential, latched); latch_frames adds the latched
+// plan's CLEAR(hold) and LATCH (a daemon adds them itself for plan_t.DISPLAY_LATCHED).
+std::vector<DelayFrame> binary_frames(SendMethod m, int n, double v, bool latch_frames);
+// Frame j of the traveling wave at T_msg: T_WAVE (broadcast) or module j mod N's setpoint.
+DelayFrame wave_frame(const DelayOptions& o, SendMethod m, int n, double t_msg, int64_t j);
+// The daemons backend's two experiments (delay_daemons.cpp).
+DelayPoint run_binary_daemons(const DelayOptions& o, SendMethod m, int n, double t_msg_s);
+DelayPoint run_wave_daemons(const DelayOptions& o, SendMethod m, int n, double t_msg_s);
 
 // Predicted delay of the paper for a point.
 double predicted_delay(DelayKind k, SendMethod m, int n, double t_msg_s, double wave_period_s);
