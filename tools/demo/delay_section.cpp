@@ -23,6 +23,8 @@ bool agrees(const ex::DelayPoint& p) {
   if (!p.measured) return true;  // not measurable (documented in p.note), not a disagreement
   if (p.kind == ex::DelayKind::Binary) {
     if (p.method == ex::SendMethod::Broadcast) return std::fabs(p.tau_s) <= 0.001;
+    // Daemons: each bus's LATCH at the shared slot, within its daemon's wake-up jitter.
+    if (p.method == ex::SendMethod::Latched) return std::fabs(p.tau_s) <= 0.005;
     return std::fabs(p.tau_s - p.predicted_s) <= 0.05 * p.predicted_s + 0.001;
   }
   const double tau = p.tau_phase_s;
@@ -60,7 +62,31 @@ bool run_delay_section(const std::string& out, bool quick) {
   std::printf("\n%s\n", ex::to_table(rw).c_str());
   all.push_back(ex::to_json(rw));
 
-  for (const ex::DelayResult* r : {&rb, &rw}) {
+  // The array split over CAN buses of at most 110 modules, one pinarrayd each, all driven by
+  // one plan over LCM with a shared start: 4,096 modules on 38 daemons, in real time.
+  std::vector<ex::DelayResult> fleet;
+  if (!quick) {
+    ex::DelayOptions fw = w;
+    fw.backend = ex::Backend::Daemons;
+    fw.methods = {ex::SendMethod::Broadcast};
+    fw.n_list = {16, 4096};
+    fw.windows = 2;
+    fleet.push_back(ex::run_delay_experiment(fw, progress));
+    ex::DelayOptions fb = b;
+    fb.backend = ex::Backend::Daemons;
+    fb.methods = {ex::SendMethod::Latched, ex::SendMethod::Sequential};
+    fb.n_list = {4096};
+    fb.t_msg_s = {0.001};
+    fb.cycles = 1;
+    fleet.push_back(ex::run_delay_experiment(fb, progress));
+    for (const ex::DelayResult& r : fleet) {
+      std::printf("\n%s\n", ex::to_table(r).c_str());
+      all.push_back(ex::to_json(r));
+    }
+  }
+  std::vector<const ex::DelayResult*> results{&rb, &rw};
+  for (const ex::DelayResult& r : fleet) results.push_back(&r);
+  for (const ex::DelayResult* r : results) {
     for (const ex::DelayPoint& p : r->points) {
       if (!agrees(p)) {
         ok = false;

@@ -172,7 +172,9 @@ int main(int argc, char** argv) {
       "runs\n  figures: %s/fig5-<shape>.png\n\n",
       exact, runs.size(), out.c_str());
 
-  std::printf("[2/2] delay experiments (paper Fig. 4 and 6) on the array simulator\n");
+  std::printf(
+      "[2/2] delay experiments (paper Fig. 4 and 6) on the array simulator, then on one "
+      "pinarrayd per bus\n");
   std::fflush(stdout);
   ok = pinarray::demo::run_delay_section(out, quick) && ok;
   std::printf("\npinarray demo: %s\n", ok ? "done" : "done, with differences (see above)");
