@@ -1,9 +1,8 @@
-// DaemonSession: fork/exec pinarrayd on the sim bus, talk to it over real LCM multicast.
+// DaemonSession: start pinarrayd on the sim bus (DaemonProcess), talk to it over real LCM
+// multicast.
 #include "daemon_session.hpp"
 
-#include <signal.h>    // kill, SIGTERM
-#include <sys/wait.h>  // waitpid
-#include <unistd.h>    // fork, execv, getpid
+#include <unistd.h>  // getpid
 
 #include <chrono>     // std::chrono::steady_clock
 #include <cmath>      // std::fabs, std::isnan
@@ -28,39 +27,20 @@ DaemonSession::DaemonSession(const std::string& daemon, int rows, int cols, doub
   lcm_->subscribe(prefix_ + "STATUS", &DaemonSession::on_status, this);
   lcm_->subscribe(prefix_ + "ARRAY", &DaemonSession::on_array, this);
 
-  std::vector<std::string> args = {daemon,
-                                   "--bus",
-                                   "sim",
-                                   "--rows",
-                                   std::to_string(rows),
-                                   "--cols",
-                                   std::to_string(cols),
-                                   "--lcm-url",
-                                   url_,
-                                   "--prefix",
-                                   prefix_,
-                                   "--t-msg",
-                                   std::to_string(t_msg_s)};
-  pid_ = fork();
-  if (pid_ < 0) throw std::runtime_error("fork failed");
-  if (pid_ == 0) {
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
+  const std::vector<std::string> args = {"--bus",     "sim",
+                                         "--rows",    std::to_string(rows),
+                                         "--cols",    std::to_string(cols),
+                                         "--lcm-url", url_,
+                                         "--prefix",  prefix_,
+                                         "--t-msg",   std::to_string(t_msg_s)};
+  daemon_ = std::make_unique<experiments::DaemonProcess>(daemon, args);
   const double t_end = now_s() + 15.0;
   while (!(status_ && array_) && now_s() < t_end) pump(0.1);
   if (!(status_ && array_)) throw std::runtime_error("pinarrayd did not report status on " + url_);
 }
 
 DaemonSession::~DaemonSession() {
-  if (pid_ > 0) {
-    kill(pid_, SIGTERM);
-    int st = 0;
-    waitpid(pid_, &st, 0);
-  }
+  daemon_.reset();  // SIGTERM, then wait for it
   delete lcm_;
 }
 

@@ -1,16 +1,16 @@
 // A pinarrayd child process on its embedded simulated bus, and an LCM client to drive it.
 #pragma once
 
-#include <sys/types.h>  // pid_t
-
 #include <lcm/lcm-cpp.hpp>  // lcm::LCM
 
+#include <memory>    // std::unique_ptr
 #include <optional>  // std::optional
 #include <string>    // std::string
 
-#include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
-#include "pinarray/plan_t.hpp"         // pinarray::plan_t
-#include "pinarray/status_t.hpp"       // pinarray::status_t
+#include "pinarray/array_state_t.hpp"               // pinarray::array_state_t
+#include "pinarray/experiments/daemon_process.hpp"  // experiments::DaemonProcess
+#include "pinarray/plan_t.hpp"                      // pinarray::plan_t
+#include "pinarray/status_t.hpp"                    // pinarray::status_t
 
 namespace pinarray::demo {
 
@@ -37,7 +37,7 @@ class DaemonSession {
   bool pump(double seconds);
 
   std::string url_, prefix_;
-  pid_t pid_ = -1;
+  std::unique_ptr<experiments::DaemonProcess> daemon_;
   lcm::LCM* lcm_ = nullptr;
   std::optional<pinarray::status_t> status_;
   std::optional<pinarray::array_state_t> array_;
