@@ -18,6 +18,14 @@ add_executable(pinarrayd src/main.cpp)
 target_link_libraries(pinarrayd PRIVATE pinarrayd_lib)
 target_compile_options(pinarrayd PRIVATE ${PINARRAY_WARNINGS})
 
+# Start and stop a pinarrayd from a program (tests, experiments, demo): this build's binary,
+# else the one in PATH.
+add_library(pinarrayd_process STATIC client/daemon_process.cpp)
+target_include_directories(pinarrayd_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/client/include)
+target_compile_definitions(pinarrayd_process PRIVATE
+  PINARRAY_PINARRAYD_BUILD="$<TARGET_FILE:pinarrayd>")
+target_compile_options(pinarrayd_process PRIVATE ${PINARRAY_WARNINGS})
+
 # Sources the sanitizer fuzz build compiles again with -fsanitize (tests/daemon).
 set(PINARRAYD_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR} CACHE INTERNAL "")
 set(PINARRAYD_TOMLPP_INCLUDE ${TOMLPP_INCLUDE} CACHE INTERNAL "")

@@ -66,7 +66,8 @@ endif()
 # natively where vcan0 exists). One at a time: they all share vcan0.
 foreach(t vcan_codec vcan_timing vcan_delay vcan_faults)
   add_executable(${t} ${t}.cpp)
-  target_link_libraries(${t} PRIVATE pinarray::core pinarray_lcmtypes GTest::gtest_main Threads::Threads)
+  target_link_libraries(${t} PRIVATE pinarray::core pinarray_lcmtypes pinarrayd_process
+                                     GTest::gtest_main Threads::Threads)
   target_compile_options(${t} PRIVATE ${PINARRAY_WARNINGS})
   target_compile_definitions(${t} PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pinarrayd>")
   add_dependencies(${t} pinarrayd)
@@ -76,7 +77,8 @@ foreach(t vcan_codec vcan_timing vcan_delay vcan_faults)
 endforeach()
 # The ENOBUFS flood needs sch_tbf in the VM (tests/vcan loads CAN modules only so far).
 add_executable(vcan_enobufs vcan_enobufs.cpp)
-target_link_libraries(vcan_enobufs PRIVATE pinarray::core pinarray_lcmtypes GTest::gtest_main Threads::Threads)
+target_link_libraries(vcan_enobufs PRIVATE pinarray::core pinarray_lcmtypes pinarrayd_process
+                                           GTest::gtest_main Threads::Threads)
 target_compile_options(vcan_enobufs PRIVATE ${PINARRAY_WARNINGS})
 target_compile_definitions(vcan_enobufs PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pinarrayd>")
 add_dependencies(vcan_enobufs pinarrayd)

@@ -8,10 +8,8 @@
 #include <linux/can/raw.h>  // CAN_RAW
 #include <net/if.h>         // if_nametoindex
 #include <poll.h>           // poll
-#include <signal.h>         // kill
 #include <sys/socket.h>     // socket, recvmsg
-#include <sys/wait.h>       // waitpid
-#include <unistd.h>         // fork, execv
+#include <unistd.h>         // getpid
 
 #include <algorithm>  // std::sort
 #include <atomic>     // std::atomic
@@ -27,9 +25,10 @@
 
 #include <lcm/lcm-cpp.hpp>  // lcm::LCM
 
-#include "pinarray/plan_t.hpp"    // pinarray::plan_t
-#include "pinarray/status_t.hpp"  // pinarray::status_t
-#include "test_helpers.hpp"       // testing_pa::*
+#include "pinarray/daemon_process.hpp"  // pinarray::DaemonProcess
+#include "pinarray/plan_t.hpp"          // pinarray::plan_t
+#include "pinarray/status_t.hpp"        // pinarray::status_t
+#include "test_helpers.hpp"             // testing_pa::*
 
 namespace vcan {
 
@@ -135,17 +134,9 @@ class Daemon {
                                       std::chrono::steady_clock::now().time_since_epoch().count()) %
                                      40000);
     url_ = "udpm://239.255.76.67:" + std::to_string(port_) + "?ttl=0";
-    std::vector<std::string> args{PINARRAYD_BIN, "--bus",     "socketcan", "--interface",
-                                  "vcan0",       "--lcm-url", url_};
+    std::vector<std::string> args{"--bus", "socketcan", "--interface", "vcan0", "--lcm-url", url_};
     args.insert(args.end(), extra.begin(), extra.end());
-    pid_ = fork();
-    if (pid_ == 0) {
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(PINARRAYD_BIN, argv.data());
-      _exit(127);
-    }
+    proc_ = std::make_unique<pinarray::DaemonProcess>(PINARRAYD_BIN, args);
     lcm_ = std::make_unique<lcm::LCM>(url_);
     lcm_->subscribe("PINARRAY_STATUS", &Daemon::on_status, this);
     th_ = std::thread([this] {
@@ -157,16 +148,8 @@ class Daemon {
     run_ = false;
     th_.join();
   }
-  int stop() {
-    if (pid_ <= 0) return rc_;
-    kill(pid_, SIGTERM);
-    int st = 0;
-    waitpid(pid_, &st, 0);
-    pid_ = -1;
-    rc_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-    return rc_;
-  }
-  bool alive() { return pid_ > 0 && waitpid(pid_, nullptr, WNOHANG) == 0; }
+  int stop() { return proc_->stop(); }
+  bool alive() { return proc_->alive(); }
   void publish(const pinarray::plan_t& p) { lcm_->publish("PINARRAY_PLAN", &p); }
   pinarray::status_t status() {
     std::lock_guard<std::mutex> lk(mu_);
@@ -201,8 +184,7 @@ class Daemon {
   }
   int port_ = 0;
   std::string url_;
-  pid_t pid_ = -1;
-  int rc_ = -1;
+  std::unique_ptr<pinarray::DaemonProcess> proc_;
   std::unique_ptr<lcm::LCM> lcm_;
   std::atomic<bool> run_{true};
   std::thread th_;

@@ -40,7 +40,7 @@ endif()
 # Hardware in the loop on vcan0 (the VM; skips here without AF_CAN): raw host, the real daemon.
 if(TARGET pinarrayd)
   add_executable(vcan_sim_hil vcan_sim_hil.cpp)
-  target_link_libraries(vcan_sim_hil PRIVATE pinarray_sim GTest::gtest_main)
+  target_link_libraries(vcan_sim_hil PRIVATE pinarray_sim pinarrayd_process GTest::gtest_main)
   target_compile_definitions(vcan_sim_hil PRIVATE PINARRAYD_BIN="$<TARGET_FILE:pinarrayd>")
   target_compile_options(vcan_sim_hil PRIVATE ${PINARRAY_WARNINGS})
   add_dependencies(vcan_sim_hil pinarrayd)

@@ -5,10 +5,8 @@
 #include <linux/can.h>      // CAN_RAW
 #include <linux/can/raw.h>  // CAN_RAW_FILTER
 #include <net/if.h>         // if_nametoindex
-#include <signal.h>         // kill, SIGTERM
 #include <sys/socket.h>     // socket
-#include <sys/wait.h>       // waitpid
-#include <unistd.h>         // fork, execv, close
+#include <unistd.h>         // getpid, close
 
 #include <atomic>  // std::atomic
 #include <chrono>  // std::chrono
@@ -22,6 +20,7 @@
 
 #include <lcm/lcm-cpp.hpp>  // lcm::LCM
 
+#include "pinarray/daemon_process.hpp"      // pinarray::DaemonProcess
 #include "pinarray/plan_t.hpp"              // pinarray::plan_t
 #include "pinarray/sim/array.hpp"           // SimArray
 #include "pinarray/sim/socketcan_port.hpp"  // SocketCanPort, attach, hil_step
@@ -97,40 +96,22 @@ class Daemon {
  public:
   explicit Daemon(int rows, int cols) {
     url_ = "udpm://239.255.76.67:" + std::to_string(30000 + getpid() % 20000) + "?ttl=0";
-    std::vector<std::string> args{PINARRAYD_BIN,
-                                  "--bus",
-                                  "socketcan",
-                                  "--interface",
-                                  "vcan0",
-                                  "--lcm-url",
-                                  url_,
-                                  "--rows",
-                                  std::to_string(rows),
-                                  "--cols",
-                                  std::to_string(cols),
-                                  "--no-realtime",
-                                  "--t-msg",
-                                  "0.005"};
-    pid_ = fork();
-    if (pid_ == 0) {
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      execv(PINARRAYD_BIN, argv.data());
-      _exit(127);
-    }
+    const std::vector<std::string> args{"--bus",         "socketcan",
+                                        "--interface",   "vcan0",
+                                        "--lcm-url",     url_,
+                                        "--rows",        std::to_string(rows),
+                                        "--cols",        std::to_string(cols),
+                                        "--no-realtime", "--t-msg",
+                                        "0.005"};
+    proc_ = std::make_unique<pinarray::DaemonProcess>(PINARRAYD_BIN, args);
     lcm_ = std::make_unique<lcm::LCM>(url_);
   }
-  ~Daemon() {
-    kill(pid_, SIGTERM);
-    waitpid(pid_, nullptr, 0);
-  }
   void publish(const pinarray::plan_t& p) { lcm_->publish("PINARRAY_PLAN", &p); }
-  bool alive() { return waitpid(pid_, nullptr, WNOHANG) == 0; }
+  bool alive() { return proc_->alive(); }
 
  private:
   std::string url_;
-  pid_t pid_ = -1;
+  std::unique_ptr<pinarray::DaemonProcess> proc_;  // SIGTERM and wait when destroyed
   std::unique_ptr<lcm::LCM> lcm_;
 };
 

@@ -1,4 +1,4 @@
-// DaemonSession: start pinarrayd on the sim bus (DaemonProcess), talk to it over real LCM
+// DaemonSession: start pinarrayd on the sim bus (pinarray::DaemonProcess), talk to it over real LCM
 // multicast.
 #include "daemon_session.hpp"
 
@@ -33,7 +33,7 @@ DaemonSession::DaemonSession(const std::string& daemon, int rows, int cols, doub
                                          "--lcm-url", url_,
                                          "--prefix",  prefix_,
                                          "--t-msg",   std::to_string(t_msg_s)};
-  daemon_ = std::make_unique<experiments::DaemonProcess>(daemon, args);
+  daemon_ = std::make_unique<DaemonProcess>(daemon, args);
   const double t_end = now_s() + 15.0;
   while (!(status_ && array_) && now_s() < t_end) pump(0.1);
   if (!(status_ && array_)) throw std::runtime_error("pinarrayd did not report status on " + url_);

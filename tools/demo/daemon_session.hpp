@@ -7,10 +7,10 @@
 #include <optional>  // std::optional
 #include <string>    // std::string
 
-#include "pinarray/array_state_t.hpp"               // pinarray::array_state_t
-#include "pinarray/experiments/daemon_process.hpp"  // experiments::DaemonProcess
-#include "pinarray/plan_t.hpp"                      // pinarray::plan_t
-#include "pinarray/status_t.hpp"                    // pinarray::status_t
+#include "pinarray/array_state_t.hpp"   // pinarray::array_state_t
+#include "pinarray/daemon_process.hpp"  // pinarray::DaemonProcess
+#include "pinarray/plan_t.hpp"          // pinarray::plan_t
+#include "pinarray/status_t.hpp"        // pinarray::status_t
 
 namespace pinarray::demo {
 
@@ -37,7 +37,7 @@ class DaemonSession {
   bool pump(double seconds);
 
   std::string url_, prefix_;
-  std::unique_ptr<experiments::DaemonProcess> daemon_;
+  std::unique_ptr<DaemonProcess> daemon_;
   lcm::LCM* lcm_ = nullptr;
   std::optional<pinarray::status_t> status_;
   std::optional<pinarray::array_state_t> array_;

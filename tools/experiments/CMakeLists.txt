@@ -5,22 +5,18 @@ find_package(nlohmann_json 3 REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-set(experiments_src src/ncc.cpp src/delay.cpp src/report_file.cpp src/daemon_process.cpp
-                    src/fleet.cpp src/delay_daemons.cpp)
+set(experiments_src src/ncc.cpp src/delay.cpp src/report_file.cpp src/fleet.cpp
+                    src/delay_daemons.cpp)
 if(TARGET pinarray_planners)
   list(APPEND experiments_src src/shape_char.cpp)
 endif()
 add_library(pinarray_experiments STATIC ${experiments_src})
 target_include_directories(pinarray_experiments PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(pinarray_experiments PUBLIC pinarray_sim nlohmann_json::nlohmann_json
-                                           pinarray_lcmtypes
+                                           pinarray_lcmtypes pinarrayd_process
                                            PRIVATE PkgConfig::FFTW3 Eigen3::Eigen)
-# The daemons backend starts this build's pinarrayd (an installed one is found in PATH).
-if(TARGET pinarrayd)
-  target_compile_definitions(pinarray_experiments PRIVATE
-    PINARRAY_PINARRAYD_BUILD="$<TARGET_FILE:pinarrayd>")
-  add_dependencies(pinarray_experiments pinarrayd)
-endif()
+# The daemons backend starts this build's pinarrayd (pinarrayd_process knows where it is).
+add_dependencies(pinarray_experiments pinarrayd)
 if(TARGET pinarray_planners)
   target_link_libraries(pinarray_experiments PUBLIC pinarray_planners)
   target_compile_definitions(pinarray_experiments PUBLIC PINARRAY_HAVE_PLANNERS=1)

@@ -11,10 +11,10 @@
 #include <utility>  // std::pair
 #include <vector>   // std::vector
 
-#include "pinarray/experiments/daemon_process.hpp"  // DaemonProcess
-#include "pinarray/feedback_t.hpp"                  // pinarray::feedback_t
-#include "pinarray/plan_t.hpp"                      // pinarray::plan_t
-#include "pinarray/status_t.hpp"                    // pinarray::status_t
+#include "pinarray/daemon_process.hpp"  // pinarray::DaemonProcess
+#include "pinarray/feedback_t.hpp"      // pinarray::feedback_t
+#include "pinarray/plan_t.hpp"          // pinarray::plan_t
+#include "pinarray/status_t.hpp"        // pinarray::status_t
 
 namespace pinarray::experiments {
 

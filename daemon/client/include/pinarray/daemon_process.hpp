@@ -1,4 +1,5 @@
-// A pinarrayd child process: started with its arguments, stopped with SIGTERM, exit status kept.
+// A pinarrayd child process (tests, experiments, demo): started with its arguments, stopped with
+// SIGTERM, exit status kept.
 #pragma once
 
 #include <sys/types.h>  // pid_t
@@ -6,7 +7,7 @@
 #include <string>  // std::string
 #include <vector>  // std::vector
 
-namespace pinarray::experiments {
+namespace pinarray {
 
 // The pinarrayd of this build tree when it exists, else "pinarrayd" (looked up in PATH).
 std::string default_pinarrayd();
@@ -31,4 +32,4 @@ class DaemonProcess {
   int rc_ = -1;
 };
 
-}  // namespace pinarray::experiments
+}  // namespace pinarray

@@ -1,5 +1,5 @@
 // DaemonProcess: posix_spawnp a pinarrayd, SIGTERM it, and collect its exit status.
-#include "pinarray/experiments/daemon_process.hpp"
+#include "pinarray/daemon_process.hpp"
 
 #include <signal.h>    // kill, SIGTERM, SIGKILL
 #include <spawn.h>     // posix_spawnp
@@ -12,7 +12,7 @@
 
 extern char** environ;  // the child inherits LCM_DEFAULT_URL and the like
 
-namespace pinarray::experiments {
+namespace pinarray {
 
 std::string default_pinarrayd() {
 #ifdef PINARRAY_PINARRAYD_BUILD
@@ -65,4 +65,4 @@ int DaemonProcess::stop(int timeout_ms) {
   return rc_;
 }
 
-}  // namespace pinarray::experiments
+}  // namespace pinarray
