@@ -116,6 +116,12 @@ void Daemon::reject(const std::string& reason) {
 }
 
 void Daemon::handle_plan_bytes(const void* buf, size_t n) {
+  PlanTrace t;
+  t.handler_ns = mono_ns();
+  handle_plan(buf, n, &t);
+}
+
+void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     ++counters_.plans_received;
@@ -125,6 +131,8 @@ void Daemon::handle_plan_bytes(const void* buf, size_t n) {
     reject(r.reason);
     return;
   }
+  trace->validated_ns = mono_ns();
+  trace->plan_id = r.plan.id;
   {
     // The final shape: what the modules have been sent so far plus this whole plan.
     std::lock_guard<std::mutex> lk(mu_);
@@ -132,6 +140,8 @@ void Daemon::handle_plan_bytes(const void* buf, size_t n) {
     for (const pa_frame& f : r.plan.frames) {
       for (pa_core& c : predicted_) pa_core_handle(&c, &f);
     }
+    trace->submitted_ns = mono_ns();
+    trace_ = *trace;  // before the submit: its first frame may go out at once
   }
   sched_->submit_plan(std::move(r.plan));
 }
@@ -160,7 +170,10 @@ void Daemon::handle_command_bytes(const void* buf, size_t n) {
 }
 
 void Daemon::on_plan(const lcm::ReceiveBuffer* rb, const std::string&) {
-  handle_plan_bytes(rb->data, rb->data_size);
+  PlanTrace t;
+  t.handler_ns = mono_ns();
+  t.kernel_rx_real_ns = rb->recv_utime * 1000;
+  handle_plan(rb->data, rb->data_size, &t);
 }
 
 void Daemon::on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
@@ -168,6 +181,7 @@ void Daemon::on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
 }
 
 void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
+  PlanTrace done;
   {
     std::lock_guard<std::mutex> lk(mu_);
     for (pa_core& c : shadow_) pa_core_handle(&c, &f);
@@ -177,9 +191,14 @@ void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
     if (plan_id != 0 && plan_id != counters_.last_plan_id) {  // the first frame of a new plan
       counters_.last_plan_id = plan_id;
       counters_.last_plan_first_frame_utime = real_ns() / 1000;
+      if (trace_.plan_id == plan_id && trace_.sent_ns == 0) {
+        trace_.sent_ns = t_ns;
+        done = trace_;
+      }
     }
   }
   if (extra_hook_) extra_hook_(f, plan_id, t_ns);
+  if (trace_hook_ && done.sent_ns != 0) trace_hook_(done);
 }
 
 void Daemon::rx_loop() {

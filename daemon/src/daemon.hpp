@@ -1,12 +1,13 @@
 // The daemon: bus + scheduler + LCM (plans and commands in; status, feedback, array state out).
 #pragma once
 
-#include <atomic>  // std::atomic
-#include <memory>  // std::unique_ptr
-#include <mutex>   // std::mutex
-#include <string>  // std::string
-#include <thread>  // std::thread
-#include <vector>  // std::vector
+#include <atomic>      // std::atomic
+#include <functional>  // std::function
+#include <memory>      // std::unique_ptr
+#include <mutex>       // std::mutex
+#include <string>      // std::string
+#include <thread>      // std::thread
+#include <vector>      // std::vector
 
 #include <lcm/lcm-cpp.hpp>  // lcm::LCM, lcm::ReceiveBuffer
 
@@ -30,6 +31,18 @@ struct DaemonCounters {
   std::string last_reject_reason;
 };
 
+// Where one plan's time went, for the latency benchmark: CLOCK_MONOTONIC ns, except the kernel's
+// receive stamp, which LCM takes from SO_TIMESTAMP in CLOCK_REALTIME.
+struct PlanTrace {
+  int64_t plan_id = 0;
+  int64_t kernel_rx_real_ns = 0;  // the datagram reached the daemon's socket
+  int64_t handler_ns = 0;         // the plan handler began (LCM dispatched it)
+  int64_t validated_ns = 0;       // decoded, validated, every frame encoded exactly
+  int64_t submitted_ns = 0;       // handed to the scheduler (after the prediction update)
+  int64_t sent_ns = 0;            // its first frame handed to the bus
+};
+using PlanTraceHook = std::function<void(const PlanTrace&)>;
+
 class Daemon {
  public:
   explicit Daemon(Config cfg);
@@ -51,12 +64,15 @@ class Daemon {
   const Config& config() const { return cfg_; }
   // Hook for benchmarks: called on the sending thread after the hand-off (plan frames too).
   void set_extra_sent_hook(SentHook h) { extra_hook_ = std::move(h); }
+  // Hook for benchmarks: called on the sending thread when a plan's first frame went out.
+  void set_plan_trace_hook(PlanTraceHook h) { trace_hook_ = std::move(h); }
 
   // Validation + scheduling of raw LCM bytes (what the subscriptions call).
   void handle_plan_bytes(const void* buf, size_t n);
   void handle_command_bytes(const void* buf, size_t n);
 
  private:
+  void handle_plan(const void* buf, size_t n, PlanTrace* trace);
   void on_plan(const lcm::ReceiveBuffer* rb, const std::string& chan);
   void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan);
   void reject(const std::string& reason);
@@ -73,8 +89,10 @@ class Daemon {
   std::unique_ptr<lcm::LCM> lcm_;
   Notifier notifier_;
   SentHook extra_hook_;
+  PlanTraceHook trace_hook_;
   mutable std::mutex mu_;
   DaemonCounters counters_;
+  PlanTrace trace_;  // the newest submitted plan's stamps, until its first frame goes out
   std::vector<pa_core> shadow_;     // every frame handed to the bus, applied in order
   std::vector<pa_core> predicted_;  // shadow + the rest of the latest plan: the final shape
   std::atomic<bool> rx_running_{false};

@@ -90,4 +90,5 @@ endif()
 # Benchmarks (not ctest): build/tests/daemon/bench_daemon [--no-realtime]; see docs/bench/daemon.md.
 add_executable(bench_daemon bench_daemon.cpp)
 target_link_libraries(bench_daemon PRIVATE pinarrayd_lib)
+target_include_directories(bench_daemon SYSTEM PRIVATE ${CLI11_INCLUDE})
 target_compile_options(bench_daemon PRIVATE ${PINARRAY_WARNINGS})

@@ -1,22 +1,28 @@
 // pinarrayd benchmarks (not a ctest): period error on the simulated bus at T_msg = 1 and 5 ms,
 // LCM publish -> frame handed to the bus, and bus-limited throughput against the exact line rate.
 // Results go to docs/bench/daemon.md with this command line.
-#include <unistd.h>  // getpid
+#include <pthread.h>  // pthread_setschedparam
+#include <sched.h>    // SCHED_FIFO
+#include <unistd.h>   // getpid
 
 #include <algorithm>      // std::sort
 #include <atomic>         // std::atomic
 #include <cstdio>         // std::printf
 #include <mutex>          // std::mutex
 #include <random>         // std::mt19937
+#include <string>         // std::string
 #include <thread>         // std::thread
 #include <unordered_map>  // std::unordered_map
 #include <vector>         // std::vector
 
-#include "can_timing.hpp"    // can_frame_ns
-#include "daemon.hpp"        // Daemon
-#include "scheduler.hpp"     // Scheduler
-#include "sim_bus.hpp"       // SimBus
-#include "test_helpers.hpp"  // testing_pa::frame, plan, item
+#include <CLI/CLI.hpp>  // CLI::App
+
+#include "can_timing.hpp"       // can_frame_ns
+#include "daemon.hpp"           // Daemon, PlanTrace
+#include "pinarray/plan_t.hpp"  // pinarray::plan_t
+#include "scheduler.hpp"        // Scheduler
+#include "sim_bus.hpp"          // SimBus
+#include "test_helpers.hpp"     // testing_pa::frame, plan, item
 
 using namespace pinarrayd;
 
@@ -77,20 +83,50 @@ void period_bench(double t_msg_s, int frames, bool rt) {
       static_cast<long long>(c.deadline_misses));
 }
 
-void latency_bench(int plans, bool rt) {
+// A plain LCM subscriber: what LCM + the kernel cost on their own (publish -> handler entry).
+struct RefSubscriber {
+  std::mutex mu;
+  std::unordered_map<int64_t, std::pair<int64_t, int64_t>>
+      got;  // id -> (handler mono, kernel real)
+  void on(const lcm::ReceiveBuffer* rb, const std::string&, const pinarray::plan_t* p) {
+    const int64_t t = mono_ns();
+    std::lock_guard<std::mutex> lk(mu);
+    got.emplace(p->plan_id, std::make_pair(t, rb->recv_utime * 1000));
+  }
+};
+
+struct Stamp {
+  int64_t mono = 0, real = 0;
+};
+
+std::string stats(const std::vector<double>& v) {
+  char b[120];
+  std::snprintf(b, sizeof(b), "p50 %7.1f  p99 %7.1f  max %7.1f us (n %zu)", pct(v, 0.5),
+                pct(v, 0.99), v.empty() ? 0.0 : *std::max_element(v.begin(), v.end()), v.size());
+  return b;
+}
+
+// One run: the daemon and two reference subscribers on the same multicast group (one port each,
+// so none of them sees the others' datagrams), the same plan_t bytes, publishes interleaved so all
+// three meet the same host. Reference "plain": a SCHED_OTHER thread in lcm.handle(), as any
+// client. Reference "rt": its handle thread is SCHED_FIFO at the sender's priority (LCM's own
+// receive thread stays SCHED_OTHER either way: it is created by the subscribe call in main).
+void latency_bench(int plans, bool rt, int run) {
+  const int port = 20000 + (getpid() * 7 + run * 3) % 40000;
+  auto url = [](int p) { return "udpm://239.255.76.67:" + std::to_string(p) + "?ttl=0"; };
   Config cfg;
   cfg.bus = "sim";
-  cfg.lcm_url = "udpm://239.255.76.67:" + std::to_string(20000 + getpid() % 40000) + "?ttl=0";
+  cfg.lcm_url = url(port);
   cfg.realtime = rt;
   cfg.array_hz = 0;
   cfg.send_geometry = false;
   finish_config(&cfg);
   Daemon d(cfg);
   std::mutex mu;
-  std::unordered_map<int64_t, int64_t> handed;  // plan id -> first frame hand-off, mono ns
-  d.set_extra_sent_hook([&](const pa_frame&, int64_t id, int64_t t) {
+  std::unordered_map<int64_t, PlanTrace> traces;
+  d.set_plan_trace_hook([&](const PlanTrace& t) {
     std::lock_guard<std::mutex> lk(mu);
-    handed.emplace(id, t);
+    traces.emplace(t.plan_id, t);
   });
   if (!d.start().empty()) {
     std::printf("latency: daemon did not start\n");
@@ -98,34 +134,89 @@ void latency_bench(int plans, bool rt) {
   }
   std::atomic<bool> stop{false};
   std::thread loop([&] { d.run(stop); });
-  lcm::LCM pub(cfg.lcm_url);
-  std::unordered_map<int64_t, int64_t> published;
+
+  RefSubscriber plain, rtsub;
+  lcm::LCM plain_lcm(url(port + 1)), rt_lcm(url(port + 2));
+  plain_lcm.subscribe("PINARRAY_PLAN", &RefSubscriber::on, &plain);
+  rt_lcm.subscribe("PINARRAY_PLAN", &RefSubscriber::on, &rtsub);
+  std::thread plain_thr([&] {
+    while (!stop) plain_lcm.handleTimeout(20);
+  });
+  bool ref_rt = false;
+  std::thread rt_thr([&] {
+    sched_param sp{};
+    sp.sched_priority = cfg.rt_priority;
+    ref_rt = rt && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    while (!stop) rt_lcm.handleTimeout(20);
+  });
+  lcm::LCM pub_d(url(port)), pub_plain(url(port + 1)), pub_rt(url(port + 2));
+  std::unordered_map<int64_t, Stamp> published[3];
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  lcm::LCM* pubs[3] = {&pub_d, &pub_plain, &pub_rt};
   for (int i = 1; i <= plans; ++i) {
     pinarray::plan_t p = testing_pa::plan(
         {testing_pa::item(PA_K_T_RBF, 0, {1000, 2000, 64, 64}, true)}, 0, false, i);
-    const int64_t t = mono_ns();
-    pub.publish("PINARRAY_PLAN", &p);
-    published[i] = t;
-    std::this_thread::sleep_for(std::chrono::milliseconds(8));  // > T_msg: the sender is idle
+    for (int k = 0; k < 3; ++k) {
+      Stamp s{mono_ns(), real_ns()};
+      pubs[k]->publish("PINARRAY_PLAN", &p);
+      published[k][i] = s;
+      // 8 ms between the daemon's plans (> T_msg: its sender is idle when one arrives).
+      std::this_thread::sleep_for(std::chrono::microseconds(8000 / 3));
+    }
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   stop = true;
   loop.join();
-  std::vector<double> lat;
+  plain_thr.join();
+  rt_thr.join();
+  const int64_t real_minus_mono = real_ns() - mono_ns();
+
+  std::vector<double> total, pub_kernel, kernel_handler, handler_valid, valid_submit, submit_sent;
   {
     std::lock_guard<std::mutex> lk(mu);
-    for (const auto& [id, t] : published) {
-      auto it = handed.find(id);
-      if (it != handed.end()) lat.push_back(static_cast<double>(it->second - t) / 1e3);
+    for (const auto& [id, s] : published[0]) {
+      auto it = traces.find(id);
+      if (it == traces.end()) continue;
+      const PlanTrace& t = it->second;
+      const int64_t kernel_mono = t.kernel_rx_real_ns - real_minus_mono;
+      total.push_back(static_cast<double>(t.sent_ns - s.mono) / 1e3);
+      pub_kernel.push_back(static_cast<double>(t.kernel_rx_real_ns - s.real) / 1e3);
+      kernel_handler.push_back(static_cast<double>(t.handler_ns - kernel_mono) / 1e3);
+      handler_valid.push_back(static_cast<double>(t.validated_ns - t.handler_ns) / 1e3);
+      valid_submit.push_back(static_cast<double>(t.submitted_ns - t.validated_ns) / 1e3);
+      submit_sent.push_back(static_cast<double>(t.sent_ns - t.submitted_ns) / 1e3);
     }
   }
+  auto ref = [&](RefSubscriber& r, int k, std::vector<double>* tot, std::vector<double>* pk,
+                 std::vector<double>* kh) {
+    std::lock_guard<std::mutex> lk(r.mu);
+    for (const auto& [id, s] : published[k]) {
+      auto it = r.got.find(id);
+      if (it == r.got.end()) continue;
+      const int64_t kernel_mono = it->second.second - real_minus_mono;
+      tot->push_back(static_cast<double>(it->second.first - s.mono) / 1e3);
+      pk->push_back(static_cast<double>(it->second.second - s.real) / 1e3);
+      kh->push_back(static_cast<double>(it->second.first - kernel_mono) / 1e3);
+    }
+  };
+  std::vector<double> p_tot, p_pk, p_kh, r_tot, r_pk, r_kh;
+  ref(plain, 1, &p_tot, &p_pk, &p_kh);
+  ref(rtsub, 2, &r_tot, &r_pk, &r_kh);
   std::printf(
-      "LCM publish -> frame handed to the bus (sim, SCHED_FIFO %s): %zu/%d plans, p50 %.1f us, p99 "
-      "%.1f us, "
-      "max %.1f us\n",
-      d.scheduler().counters().realtime ? "yes" : "no", lat.size(), plans, pct(lat, 0.5),
-      pct(lat, 0.99), lat.empty() ? 0.0 : *std::max_element(lat.begin(), lat.end()));
+      "latency run %d (%d plans each, 1 frame, sim 4x4, daemon sender SCHED_FIFO %s, ref-rt "
+      "SCHED_FIFO %s)\n",
+      run, plans, d.scheduler().counters().realtime ? "yes" : "no", ref_rt ? "yes" : "no");
+  std::printf("  LCM publish -> frame handed to the bus : %s\n", stats(total).c_str());
+  std::printf("    publish -> kernel rx (SO_TIMESTAMP)  : %s\n", stats(pub_kernel).c_str());
+  std::printf("    kernel rx -> plan handler            : %s\n", stats(kernel_handler).c_str());
+  std::printf("    handler -> validated                 : %s\n", stats(handler_valid).c_str());
+  std::printf("    validated -> submitted               : %s\n", stats(valid_submit).c_str());
+  std::printf("    submitted -> handed to the bus       : %s\n", stats(submit_sent).c_str());
+  std::printf("  reference plain subscriber (publish -> handler): %s\n", stats(p_tot).c_str());
+  std::printf("    kernel rx -> handler                 : %s\n", stats(p_kh).c_str());
+  std::printf("  reference SCHED_FIFO subscriber        : %s\n", stats(r_tot).c_str());
+  std::printf("    kernel rx -> handler                 : %s\n", stats(r_kh).c_str());
+  std::fflush(stdout);
 }
 
 void throughput_bench(int64_t bitrate, double seconds, bool rt) {
@@ -170,11 +261,27 @@ void throughput_bench(int64_t bitrate, double seconds, bool rt) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool rt = !(argc > 1 && std::string(argv[1]) == "--no-realtime");
-  period_bench(0.005, 1000, rt);
-  period_bench(0.001, 5000, rt);
-  latency_bench(500, rt);
-  throughput_bench(500000, 2.0, rt);
-  throughput_bench(1000000, 2.0, rt);
+  CLI::App app{"pinarrayd benchmarks (see docs/bench/daemon.md)"};
+  bool no_rt = false;
+  std::string only = "all";
+  int plans = 500, runs = 1;
+  app.add_flag("--no-realtime", no_rt, "no SCHED_FIFO / mlockall for the sending thread");
+  app.add_option("--only", only, "period | latency | throughput | all")
+      ->check(CLI::IsMember({"period", "latency", "throughput", "all"}));
+  app.add_option("--plans", plans, "plans per latency run")->check(CLI::Range(10, 100000));
+  app.add_option("--runs", runs, "latency runs")->check(CLI::Range(1, 100));
+  CLI11_PARSE(app, argc, argv);
+  const bool rt = !no_rt;
+  if (only == "all" || only == "period") {
+    period_bench(0.005, 1000, rt);
+    period_bench(0.001, 5000, rt);
+  }
+  if (only == "all" || only == "latency") {
+    for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, r);
+  }
+  if (only == "all" || only == "throughput") {
+    throughput_bench(500000, 2.0, rt);
+    throughput_bench(1000000, 2.0, rt);
+  }
   return 0;
 }
