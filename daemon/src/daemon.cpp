@@ -4,6 +4,7 @@
 #include <algorithm>  // std::min, std::max
 #include <cmath>      // std::lround
 #include <cstdio>     // std::fprintf
+#include <exception>  // std::exception
 #include <utility>    // std::move
 
 #include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
@@ -62,8 +63,18 @@ std::string Daemon::start() {
   sc.mode = cfg_.mode == "bus-limited" ? SchedMode::BusLimited : SchedMode::Periodic;
   sc.realtime = cfg_.realtime;
   sc.rt_priority = cfg_.rt_priority;
-  sched_ = std::make_unique<Scheduler>(*bus_, sc);
+  try {
+    sched_ = std::make_unique<Scheduler>(*bus_, sc);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
   sched_->set_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) { on_sent(f, id, t); });
+  // Plans and commands are handled on the sending thread while it waits: a plan that arrives
+  // while the sender is idle goes to the bus from the same thread that decoded it, with no
+  // second wake-up. LCM's own receive thread was started by subscribe() above, from this
+  // (non-realtime) thread, so it does not inherit SCHED_FIFO.
+  if (lcm_on_sender_)
+    sched_->set_event_source(lcm_->getFileno(), [this] { return lcm_->handle() == 0; });
   if (cfg_.send_geometry) {
     for (const pa_frame& f : geometry_frames(cfg_.layout, level)) sched_->submit_command(f);
   }
@@ -331,14 +342,20 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
   const int64_t array_ns = cfg_.array_hz > 0 ? static_cast<int64_t>(1e9 / cfg_.array_hz) : 0;
   int64_t next_status = mono_ns(), next_array = next_status, next_line = next_status + 1000000000LL;
   while (!stop.load()) {
-    // Sleep in LCM until the next thing to publish or check (few wakeups: matters on small
-    // boards and in the emulated test VM), at most 20 ms so the watchdog check stays prompt.
+    // Sleep until the next thing to publish or check (few wakeups: matters on small boards and
+    // in the emulated test VM), at most 20 ms so the watchdog check stays prompt. LCM messages
+    // are handled on the sending thread, unless set_lcm_on_sender(false) moved them here.
     {
       int64_t next = std::min(next_status, next_line);
       if (array_ns) next = std::min(next, next_array);
-      const int64_t wait_ms =
-          std::max<int64_t>(1, std::min<int64_t>(20, (next - mono_ns()) / 1000000));
-      lcm_->handleTimeout(static_cast<int>(wait_ms));
+      const int64_t now = mono_ns();
+      const int64_t until =
+          std::max<int64_t>(now + 1000000, std::min<int64_t>(next, now + 20000000));
+      if (lcm_on_sender_) {
+        sleep_until_mono(until);
+      } else {
+        lcm_->handleTimeout(static_cast<int>((until - now) / 1000000));
+      }
     }
     if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
     const int64_t now = mono_ns();

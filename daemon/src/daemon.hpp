@@ -64,6 +64,9 @@ class Daemon {
   const Config& config() const { return cfg_; }
   // Hook for benchmarks: called on the sending thread after the hand-off (plan frames too).
   void set_extra_sent_hook(SentHook h) { extra_hook_ = std::move(h); }
+  // Before start(): false moves LCM handling back to the status thread (run()), which hands each
+  // plan to the sending thread; for the latency benchmark's side-by-side comparison.
+  void set_lcm_on_sender(bool on) { lcm_on_sender_ = on; }
   // Hook for benchmarks: called on the sending thread when a plan's first frame went out.
   void set_plan_trace_hook(PlanTraceHook h) { trace_hook_ = std::move(h); }
 
@@ -98,6 +101,7 @@ class Daemon {
   std::atomic<bool> rx_running_{false};
   std::thread rx_thread_;
   bool started_ = false;
+  bool lcm_on_sender_ = true;
   int64_t last_reject_log_ns_ = 0;
   int suppressed_rejects_ = 0;
 };

@@ -1,24 +1,92 @@
-// The sending thread: absolute deadlines, latest-wins plans, commands first, e-stop bypass.
+// The sending thread: absolute deadlines, latest-wins plans, commands first, e-stop bypass, and
+// the message source handled while it waits.
 #include "scheduler.hpp"
 
+#include <poll.h>          // poll, pollfd, POLLIN
 #include <pthread.h>       // pthread_setschedparam
 #include <sched.h>         // SCHED_FIFO, sched_param
+#include <sys/eventfd.h>   // eventfd, EFD_NONBLOCK
 #include <sys/mman.h>      // mlockall
 #include <sys/resource.h>  // getrlimit, RLIMIT_MEMLOCK
-#include <unistd.h>        // geteuid
+#include <sys/timerfd.h>   // timerfd_create, timerfd_settime, TFD_TIMER_ABSTIME
+#include <unistd.h>        // geteuid, read, write, close
 
-#include <algorithm>  // std::nth_element, std::max
-#include <chrono>     // std::chrono::milliseconds
-#include <cstdio>     // std::fprintf
+#include <algorithm>     // std::nth_element, std::max
+#include <cerrno>        // errno, EINTR
+#include <cstdio>        // std::fprintf
+#include <system_error>  // std::system_error
 
 namespace pinarrayd {
 
 Scheduler::Scheduler(Bus& bus, SchedulerConfig cfg) : bus_(bus), cfg_(cfg) {
   periods_.reserve(cfg_.period_window);
+  wake_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+  if (wake_fd_ < 0 || timer_fd_ < 0) {
+    const int e = errno;
+    if (wake_fd_ >= 0) close(wake_fd_);
+    if (timer_fd_ >= 0) close(timer_fd_);
+    throw std::system_error(e, std::generic_category(), "scheduler eventfd/timerfd");
+  }
 }
 
 Scheduler::~Scheduler() {
   stop(false);
+  close(wake_fd_);
+  close(timer_fd_);
+}
+
+void Scheduler::set_event_source(int fd, std::function<bool()> on_ready) {
+  event_fd_ = fd;
+  on_event_ = std::move(on_ready);
+}
+
+void Scheduler::wake() {
+  // The sending thread re-evaluates after whatever it handled; only other threads must wake it.
+  if (std::this_thread::get_id() == sender_id_.load(std::memory_order_relaxed)) return;
+  const uint64_t one = 1;
+  // EAGAIN only when the counter is saturated: a wake is pending anyway.
+  (void)!write(wake_fd_, &one, sizeof(one));
+}
+
+bool Scheduler::wait_until(int64_t deadline_ns) {
+  itimerspec its{};
+  its.it_value.tv_sec = static_cast<time_t>(deadline_ns / 1000000000LL);
+  its.it_value.tv_nsec = static_cast<long>(deadline_ns % 1000000000LL);
+  if (timerfd_settime(timer_fd_, TFD_TIMER_ABSTIME, &its, nullptr) != 0) {
+    sleep_until_mono(deadline_ns);  // cannot happen with a valid time; keep the deadline anyway
+    return true;
+  }
+  pollfd p[3] = {{timer_fd_, POLLIN, 0}, {wake_fd_, POLLIN, 0}, {event_fd_, POLLIN, 0}};
+  const nfds_t n = event_fd_ >= 0 ? 3 : 2;
+  while (poll(p, n, -1) < 0) {
+    if (errno != EINTR) {
+      sleep_until_mono(deadline_ns);
+      return true;
+    }
+  }
+  uint64_t v = 0;
+  if (p[0].revents & POLLIN) {
+    (void)!read(timer_fd_, &v, sizeof(v));
+    return true;  // the frame first; a message waiting too is handled at the next wait
+  }
+  if (p[1].revents & POLLIN) (void)!read(wake_fd_, &v, sizeof(v));
+  if (n == 3 && p[2].revents) {
+    if (!on_event_()) {
+      std::fprintf(stderr, "pinarrayd: message source failed; no longer polled\n");
+      event_fd_ = -1;
+    }
+  }
+  return mono_ns() >= deadline_ns;
+}
+
+void Scheduler::poll_events() {
+  if (event_fd_ < 0) return;
+  pollfd p{event_fd_, POLLIN, 0};
+  if (poll(&p, 1, 0) == 1 && p.revents && !on_event_()) {
+    std::fprintf(stderr, "pinarrayd: message source failed; no longer polled\n");
+    event_fd_ = -1;
+  }
 }
 
 void Scheduler::start() {
@@ -35,7 +103,7 @@ void Scheduler::stop(bool hold) {
     if (!running_) return;
     stopping_ = true;
   }
-  cv_.notify_all();
+  wake();
   thread_.join();  // the sending thread returns after the frame in flight
   {
     std::lock_guard<std::mutex> lk(mu_);
@@ -66,7 +134,7 @@ void Scheduler::submit_plan(Plan p) {
     counters_.current_plan_id = plan_.id;
     ++counters_.plans_started;
   }
-  cv_.notify_all();
+  wake();
 }
 
 void Scheduler::submit_command(const pa_frame& f) {
@@ -74,7 +142,7 @@ void Scheduler::submit_command(const pa_frame& f) {
     std::lock_guard<std::mutex> lk(mu_);
     commands_.push_back(f);
   }
-  cv_.notify_all();
+  wake();
 }
 
 void Scheduler::cancel_plan() {
@@ -90,7 +158,7 @@ void Scheduler::restart_shape() {
     plan_pos_ = 0;
     ++counters_.restarts;
   }
-  cv_.notify_all();
+  wake();
 }
 
 void Scheduler::estop(const pa_frame& f) {
@@ -195,9 +263,12 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
       }
     }
     if (r == SendResult::WouldBlock) {
-      // Keep the frame and wait for room: nothing lost, nothing reordered. A short wait keeps
-      // the loop (and the watchdog) alive on a bus that never drains.
-      bus_.wait_writable(mono_ns() + 50000000LL);
+      // Keep the frame and wait for room: nothing lost, nothing reordered. Messages (an e-stop,
+      // a newer plan) are handled between the waits; a short wait keeps them and the watchdog
+      // alive on a bus that never drains.
+      poll_events();
+      if (estop_gen_.load() != gen) return;
+      bus_.wait_writable(mono_ns() + 10000000LL);
       std::lock_guard<std::mutex> lk(mu_);
       if (stopping_) return;
       continue;
@@ -209,7 +280,7 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
         std::lock_guard<std::mutex> lk(mu_);
         if (stopping_) return;
       }
-      sleep_until_mono(mono_ns() + 100000000LL);
+      wait_until(mono_ns() + 100000000LL);  // messages are still handled meanwhile
     }
     // The loop sees the reopen count change and restarts the shape (once, whoever reopened).
     std::lock_guard<std::mutex> lk(mu_);
@@ -219,6 +290,7 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
 }
 
 void Scheduler::run() {
+  sender_id_.store(std::this_thread::get_id());
   setup_realtime();
   int64_t next = 0;       // absolute deadline of the next frame while streaming
   int64_t last_send = 0;  // when the previous frame was handed to the bus
@@ -232,8 +304,9 @@ void Scheduler::run() {
     }
     int64_t t_msg = cfg_.t_msg_ns;
     const int64_t reopens = bus_.counters().reopens;
+    bool idle = false;
     {
-      std::unique_lock<std::mutex> lk(mu_);
+      std::lock_guard<std::mutex> lk(mu_);
       if (stopping_) return;
       if (reopens != seen_reopens_) {
         // The bus came back (reopened here or by the receive thread): the modules may have
@@ -248,22 +321,32 @@ void Scheduler::run() {
           streaming = false;
         }
       }
-      if (commands_.empty() && plan_pos_ >= plan_.frames.size()) {
-        streaming = false;
-        // Idle: wake on new work, or after 100 ms so the watchdog sees the loop alive.
-        cv_.wait_for(lk, std::chrono::milliseconds(100));
-        continue;
-      }
+      idle = commands_.empty() && plan_pos_ >= plan_.frames.size();
       t_msg =
           plan_.t_msg_ns > 0 && plan_pos_ < plan_.frames.size() ? plan_.t_msg_ns : cfg_.t_msg_ns;
     }
+    if (idle) {
+      streaming = false;
+      // Idle: wake on a message or new work, or after 100 ms so the watchdog sees the loop alive.
+      wait_until(mono_ns() + 100000000LL);
+      continue;
+    }
     const bool periodic = cfg_.mode == SchedMode::Periodic;
+    bool waited = false;
     if (periodic) {
       const int64_t now = mono_ns();
       // After idle the first frame goes at once if a whole period has passed since the last.
       if (!streaming) next = last_send == 0 ? now : std::max(now, last_send + t_msg);
-      if (next > now) sleep_until_mono(next);
+      if (next > now) {
+        // Messages are handled while waiting; after one, look again (a newer plan replaces the
+        // next frame, a cancel leaves nothing to send). The deadline stays where it was.
+        if (!wait_until(next)) continue;
+        waited = true;
+      }
     }
+    // At line rate or late there was no wait: still see e-stops and newer plans. (After idle the
+    // thread has just left a wait that handled them.)
+    if (!waited && streaming) poll_events();
     pa_frame f{};
     int64_t plan_id = 0;
     {

@@ -1,15 +1,15 @@
 // The sending thread: one frame per T_msg on absolute deadlines (or at line rate), plans with
-// latest-wins replacement, commands ahead of plans, e-stop at once.
+// latest-wins replacement, commands ahead of plans, e-stop at once; it also handles the message
+// source (LCM) while it waits, so a new plan reaches the bus without a second thread's wake-up.
 #pragma once
 
-#include <atomic>              // std::atomic
-#include <condition_variable>  // std::condition_variable
-#include <cstdint>             // int64_t
-#include <deque>               // std::deque
-#include <functional>          // std::function
-#include <mutex>               // std::mutex
-#include <thread>              // std::thread
-#include <vector>              // std::vector
+#include <atomic>      // std::atomic
+#include <cstdint>     // int64_t
+#include <deque>       // std::deque
+#include <functional>  // std::function
+#include <mutex>       // std::mutex
+#include <thread>      // std::thread
+#include <vector>      // std::vector
 
 #include "bus.hpp"  // Bus, pa_frame
 
@@ -64,6 +64,12 @@ class Scheduler {
   Scheduler& operator=(const Scheduler&) = delete;
 
   void set_sent_hook(SentHook h) { hook_ = std::move(h); }  // before start()
+  // Before start(): while the sending thread waits (idle, until the next deadline, for room on
+  // the bus) it also polls fd, and when fd is readable it calls on_ready itself. on_ready returns
+  // false when the source is broken; the thread then stops polling it. The daemon passes LCM's
+  // file descriptor and lcm.handle(): the plan is decoded, validated and submitted on the thread
+  // that sends it, with no hand-off to wake.
+  void set_event_source(int fd, std::function<bool()> on_ready);
   void start();
   // Finish the frame in flight, then stop; with hold, broadcast CTL_HOLD last.
   void stop(bool hold);
@@ -89,6 +95,14 @@ class Scheduler {
 
  private:
   void run();
+  // Wait until the absolute CLOCK_MONOTONIC time deadline_ns (a TFD_TIMER_ABSTIME timerfd) or an
+  // event: a wake() from another thread, or the event source (handled before returning).
+  // True when the deadline passed.
+  bool wait_until(int64_t deadline_ns);
+  // Handle the event source if it is readable now, without waiting.
+  void poll_events();
+  // Another thread changed the queue: the sending thread re-evaluates.
+  void wake();
   bool next_frame(pa_frame* f, int64_t* plan_id, int64_t* t_msg);
   void send_one(const pa_frame& f, int64_t plan_id);
   void setup_realtime();
@@ -97,7 +111,11 @@ class Scheduler {
   SchedulerConfig cfg_;
   SentHook hook_;
   mutable std::mutex mu_;
-  std::condition_variable cv_;
+  int wake_fd_ = -1;   // eventfd: submissions from other threads, stop
+  int timer_fd_ = -1;  // timerfd: the next frame's absolute deadline
+  int event_fd_ = -1;  // the event source (LCM), -1: none
+  std::function<bool()> on_event_;
+  std::atomic<std::thread::id> sender_id_{};
   std::mutex send_mu_;  // one frame in flight: the sending thread and estop() take turns
   std::deque<pa_frame> commands_;
   Plan plan_;

@@ -7,6 +7,7 @@
 
 #include <algorithm>      // std::sort
 #include <atomic>         // std::atomic
+#include <memory>         // std::unique_ptr
 #include <cstdio>         // std::printf
 #include <mutex>          // std::mutex
 #include <random>         // std::mt19937
@@ -106,34 +107,52 @@ std::string stats(const std::vector<double>& v) {
   return b;
 }
 
-// One run: the daemon and two reference subscribers on the same multicast group (one port each,
-// so none of them sees the others' datagrams), the same plan_t bytes, publishes interleaved so all
-// three meet the same host. Reference "plain": a SCHED_OTHER thread in lcm.handle(), as any
-// client. Reference "rt": its handle thread is SCHED_FIFO at the sender's priority (LCM's own
-// receive thread stays SCHED_OTHER either way: it is created by the subscribe call in main).
-void latency_bench(int plans, bool rt, int run) {
-  const int port = 20000 + (getpid() * 7 + run * 3) % 40000;
-  auto url = [](int p) { return "udpm://239.255.76.67:" + std::to_string(p) + "?ttl=0"; };
-  Config cfg;
-  cfg.bus = "sim";
-  cfg.lcm_url = url(port);
-  cfg.realtime = rt;
-  cfg.array_hz = 0;
-  cfg.send_geometry = false;
-  finish_config(&cfg);
-  Daemon d(cfg);
+// A daemon under test and what it reported per plan.
+struct Target {
+  std::unique_ptr<Daemon> d;
   std::mutex mu;
   std::unordered_map<int64_t, PlanTrace> traces;
-  d.set_plan_trace_hook([&](const PlanTrace& t) {
-    std::lock_guard<std::mutex> lk(mu);
-    traces.emplace(t.plan_id, t);
-  });
-  if (!d.start().empty()) {
-    std::printf("latency: daemon did not start\n");
-    return;
+};
+
+// One run: two daemons (LCM handled on the sending thread, the default; and LCM handled on a
+// separate SCHED_OTHER thread that hands the plan over, as before) and two reference subscribers,
+// each on its own port of one multicast group (so none sees the others' datagrams), the same
+// plan_t bytes, publishes interleaved so all four meet the same host. Reference "plain": a
+// SCHED_OTHER thread in lcm.handle(), as any client. Reference "rt": its handle thread is
+// SCHED_FIFO at the sender's priority. LCM's own receive thread is SCHED_OTHER in all four: it is
+// created by subscribe() on this thread.
+void latency_bench(int plans, bool rt, int run, const std::string& variants) {
+  const int port = 20000 + (getpid() * 7 + run * 5) % 40000;
+  auto url = [](int p) { return "udpm://239.255.76.67:" + std::to_string(p) + "?ttl=0"; };
+  // Which daemons take part: the default design, the earlier one, or both side by side.
+  std::vector<int> kinds;
+  if (variants != "thread") kinds.push_back(0);
+  if (variants != "sender") kinds.push_back(1);
+  Target tg[2];
+  const char* names[2] = {"LCM on the sending thread", "LCM thread + hand-off"};
+  for (int k : kinds) {
+    Config cfg;
+    cfg.bus = "sim";
+    cfg.lcm_url = url(port + (k == 0 ? 0 : 3));
+    cfg.realtime = rt;
+    cfg.array_hz = 0;
+    cfg.send_geometry = false;
+    finish_config(&cfg);
+    tg[k].d = std::make_unique<Daemon>(cfg);
+    tg[k].d->set_lcm_on_sender(k == 0);
+    Target* t = &tg[k];
+    t->d->set_plan_trace_hook([t](const PlanTrace& tr) {
+      std::lock_guard<std::mutex> lk(t->mu);
+      t->traces.emplace(tr.plan_id, tr);
+    });
+    if (!t->d->start().empty()) {
+      std::printf("latency: daemon did not start\n");
+      return;
+    }
   }
   std::atomic<bool> stop{false};
-  std::thread loop([&] { d.run(stop); });
+  std::vector<std::thread> loops;
+  for (int k : kinds) loops.emplace_back([&, k] { tg[k].d->run(stop); });
 
   RefSubscriber plain, rtsub;
   lcm::LCM plain_lcm(url(port + 1)), rt_lcm(url(port + 2));
@@ -142,80 +161,84 @@ void latency_bench(int plans, bool rt, int run) {
   std::thread plain_thr([&] {
     while (!stop) plain_lcm.handleTimeout(20);
   });
-  bool ref_rt = false;
+  std::atomic<bool> ref_rt{false};
+  const int prio = tg[kinds[0]].d->config().rt_priority;
   std::thread rt_thr([&] {
     sched_param sp{};
-    sp.sched_priority = cfg.rt_priority;
+    sp.sched_priority = prio;
     ref_rt = rt && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
     while (!stop) rt_lcm.handleTimeout(20);
   });
-  lcm::LCM pub_d(url(port)), pub_plain(url(port + 1)), pub_rt(url(port + 2));
-  std::unordered_map<int64_t, Stamp> published[3];
+  // Publish order in each 8 ms cycle: daemon 0, plain, daemon 1, rt (those taking part).
+  lcm::LCM pub0(url(port)), pub_plain(url(port + 1)), pub1(url(port + 3)), pub_rt(url(port + 2));
+  lcm::LCM* pubs[4] = {&pub0, &pub_plain, &pub1, &pub_rt};
+  std::unordered_map<int64_t, Stamp> published[4];
+  std::vector<int> order;  // publishers taking part, in cycle order
+  if (variants != "thread") order.push_back(0);
+  order.push_back(1);
+  if (variants != "sender") order.push_back(2);
+  order.push_back(3);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  lcm::LCM* pubs[3] = {&pub_d, &pub_plain, &pub_rt};
   for (int i = 1; i <= plans; ++i) {
     pinarray::plan_t p = testing_pa::plan(
         {testing_pa::item(PA_K_T_RBF, 0, {1000, 2000, 64, 64}, true)}, 0, false, i);
-    for (int k = 0; k < 3; ++k) {
-      Stamp s{mono_ns(), real_ns()};
+    for (int k : order) {
+      Stamp st{mono_ns(), real_ns()};
       pubs[k]->publish("PINARRAY_PLAN", &p);
-      published[k][i] = s;
-      // 8 ms between the daemon's plans (> T_msg: its sender is idle when one arrives).
-      std::this_thread::sleep_for(std::chrono::microseconds(8000 / 3));
+      published[k][i] = st;
+      // 8 ms between one daemon's plans (> T_msg: its sender is idle when one arrives).
+      std::this_thread::sleep_for(std::chrono::microseconds(8000 / order.size()));
     }
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   stop = true;
-  loop.join();
+  for (std::thread& t : loops) t.join();
   plain_thr.join();
   rt_thr.join();
   const int64_t real_minus_mono = real_ns() - mono_ns();
 
-  std::vector<double> total, pub_kernel, kernel_handler, handler_valid, valid_submit, submit_sent;
-  {
-    std::lock_guard<std::mutex> lk(mu);
-    for (const auto& [id, s] : published[0]) {
-      auto it = traces.find(id);
-      if (it == traces.end()) continue;
+  std::printf("latency run %d: %d plans each (1 frame), sim 4x4, sender SCHED_FIFO %s, ref-rt %s\n",
+              run, plans, tg[kinds[0]].d->scheduler().counters().realtime ? "yes" : "no",
+              ref_rt ? "yes" : "no");
+  for (int k : kinds) {
+    std::vector<double> total, pub_kernel, kernel_handler, handler_valid, valid_submit, submit_sent;
+    std::lock_guard<std::mutex> lk(tg[k].mu);
+    for (const auto& [id, st] : published[k == 0 ? 0 : 2]) {
+      auto it = tg[k].traces.find(id);
+      if (it == tg[k].traces.end()) continue;
       const PlanTrace& t = it->second;
       const int64_t kernel_mono = t.kernel_rx_real_ns - real_minus_mono;
-      total.push_back(static_cast<double>(t.sent_ns - s.mono) / 1e3);
-      pub_kernel.push_back(static_cast<double>(t.kernel_rx_real_ns - s.real) / 1e3);
+      total.push_back(static_cast<double>(t.sent_ns - st.mono) / 1e3);
+      pub_kernel.push_back(static_cast<double>(t.kernel_rx_real_ns - st.real) / 1e3);
       kernel_handler.push_back(static_cast<double>(t.handler_ns - kernel_mono) / 1e3);
       handler_valid.push_back(static_cast<double>(t.validated_ns - t.handler_ns) / 1e3);
       valid_submit.push_back(static_cast<double>(t.submitted_ns - t.validated_ns) / 1e3);
       submit_sent.push_back(static_cast<double>(t.sent_ns - t.submitted_ns) / 1e3);
     }
+    std::printf("  daemon, %s\n", names[k]);
+    std::printf("    LCM publish -> frame handed to the bus : %s\n", stats(total).c_str());
+    std::printf("      publish -> kernel rx (SO_TIMESTAMP)  : %s\n", stats(pub_kernel).c_str());
+    std::printf("      kernel rx -> plan handler            : %s\n", stats(kernel_handler).c_str());
+    std::printf("      handler -> validated                 : %s\n", stats(handler_valid).c_str());
+    std::printf("      validated -> submitted               : %s\n", stats(valid_submit).c_str());
+    std::printf("      submitted -> handed to the bus       : %s\n", stats(submit_sent).c_str());
   }
-  auto ref = [&](RefSubscriber& r, int k, std::vector<double>* tot, std::vector<double>* pk,
-                 std::vector<double>* kh) {
+  auto ref = [&](RefSubscriber& r, int k, const char* name) {
+    std::vector<double> tot, kh;
     std::lock_guard<std::mutex> lk(r.mu);
-    for (const auto& [id, s] : published[k]) {
+    for (const auto& [id, st] : published[k]) {
       auto it = r.got.find(id);
       if (it == r.got.end()) continue;
       const int64_t kernel_mono = it->second.second - real_minus_mono;
-      tot->push_back(static_cast<double>(it->second.first - s.mono) / 1e3);
-      pk->push_back(static_cast<double>(it->second.second - s.real) / 1e3);
-      kh->push_back(static_cast<double>(it->second.first - kernel_mono) / 1e3);
+      tot.push_back(static_cast<double>(it->second.first - st.mono) / 1e3);
+      kh.push_back(static_cast<double>(it->second.first - kernel_mono) / 1e3);
     }
+    std::printf("  reference %s\n", name);
+    std::printf("    LCM publish -> handler                 : %s\n", stats(tot).c_str());
+    std::printf("      kernel rx -> handler                 : %s\n", stats(kh).c_str());
   };
-  std::vector<double> p_tot, p_pk, p_kh, r_tot, r_pk, r_kh;
-  ref(plain, 1, &p_tot, &p_pk, &p_kh);
-  ref(rtsub, 2, &r_tot, &r_pk, &r_kh);
-  std::printf(
-      "latency run %d (%d plans each, 1 frame, sim 4x4, daemon sender SCHED_FIFO %s, ref-rt "
-      "SCHED_FIFO %s)\n",
-      run, plans, d.scheduler().counters().realtime ? "yes" : "no", ref_rt ? "yes" : "no");
-  std::printf("  LCM publish -> frame handed to the bus : %s\n", stats(total).c_str());
-  std::printf("    publish -> kernel rx (SO_TIMESTAMP)  : %s\n", stats(pub_kernel).c_str());
-  std::printf("    kernel rx -> plan handler            : %s\n", stats(kernel_handler).c_str());
-  std::printf("    handler -> validated                 : %s\n", stats(handler_valid).c_str());
-  std::printf("    validated -> submitted               : %s\n", stats(valid_submit).c_str());
-  std::printf("    submitted -> handed to the bus       : %s\n", stats(submit_sent).c_str());
-  std::printf("  reference plain subscriber (publish -> handler): %s\n", stats(p_tot).c_str());
-  std::printf("    kernel rx -> handler                 : %s\n", stats(p_kh).c_str());
-  std::printf("  reference SCHED_FIFO subscriber        : %s\n", stats(r_tot).c_str());
-  std::printf("    kernel rx -> handler                 : %s\n", stats(r_kh).c_str());
+  ref(plain, 1, "plain subscriber (SCHED_OTHER)");
+  ref(rtsub, 3, "subscriber, handle thread SCHED_FIFO");
   std::fflush(stdout);
 }
 
@@ -270,6 +293,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"period", "latency", "throughput", "all"}));
   app.add_option("--plans", plans, "plans per latency run")->check(CLI::Range(10, 100000));
   app.add_option("--runs", runs, "latency runs")->check(CLI::Range(1, 100));
+  std::string variants = "sender";
+  app.add_option("--variants", variants,
+                 "latency: sender (LCM on the sending thread), thread (LCM thread + hand-off), "
+                 "both (side by side in one run)")
+      ->check(CLI::IsMember({"sender", "thread", "both"}));
   CLI11_PARSE(app, argc, argv);
   const bool rt = !no_rt;
   if (only == "all" || only == "period") {
@@ -277,7 +305,7 @@ int main(int argc, char** argv) {
     period_bench(0.001, 5000, rt);
   }
   if (only == "all" || only == "latency") {
-    for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, r);
+    for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, r, variants);
   }
   if (only == "all" || only == "throughput") {
     throughput_bench(500000, 2.0, rt);
