@@ -6,6 +6,7 @@ find_path(CLI11_INCLUDE CLI/CLI.hpp REQUIRED)
 
 set(PINARRAYD_SOURCES
   src/bus.cpp src/can_timing.cpp src/sim_bus.cpp src/socketcan_bus.cpp src/scheduler.cpp
+  src/cpu_latency.cpp
   src/layout.cpp src/plan_validate.cpp src/config.cpp src/notify.cpp src/daemon.cpp)
 
 add_library(pinarrayd_lib STATIC ${PINARRAYD_SOURCES})

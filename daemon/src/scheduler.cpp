@@ -108,7 +108,9 @@ void Scheduler::stop(bool hold) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     running_ = false;
+    counters_.cpu_latency = false;
   }
+  cpu_latency_.release();
   if (hold) {
     pa_msg m{};
     m.kind = PA_K_CTL_HOLD;
@@ -223,9 +225,11 @@ void Scheduler::setup_realtime() {
   if (getrlimit(RLIMIT_MEMLOCK, &rl) == 0 && (rl.rlim_cur == RLIM_INFINITY || geteuid() == 0)) {
     ml = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
   }
+  const bool qos = cfg_.cpu_latency_qos && cpu_latency_.acquire(0);
   std::lock_guard<std::mutex> lk(mu_);
   counters_.realtime = rt;
   counters_.memlocked = ml;
+  counters_.cpu_latency = qos;
 }
 
 bool Scheduler::next_frame(pa_frame* f, int64_t* plan_id, int64_t* t_msg) {

@@ -11,7 +11,8 @@
 #include <thread>      // std::thread
 #include <vector>      // std::vector
 
-#include "bus.hpp"  // Bus, pa_frame
+#include "bus.hpp"          // Bus, pa_frame
+#include "cpu_latency.hpp"  // CpuLatencyRequest
 
 namespace pinarrayd {
 
@@ -27,6 +28,9 @@ struct SchedulerConfig {
   int64_t t_msg_ns = 5000000;
   SchedMode mode = SchedMode::Periodic;
   bool realtime = true;  // try SCHED_FIFO + mlockall; fall back quietly when not permitted
+  // With realtime: also hold the PM QoS CPU latency at 0 us while running (when permitted), so
+  // idle CPUs wake at once for the sending thread.
+  bool cpu_latency_qos = true;
   int rt_priority = 50;
   size_t period_window = 4096;      // samples kept for the status percentiles
   bool record_all_periods = false;  // benchmarks: keep every sample
@@ -50,6 +54,7 @@ struct SchedulerCounters {
   int32_t queue_depth = 0;  // frames left in the current plan + pending commands
   bool realtime = false;    // SCHED_FIFO was granted
   bool memlocked = false;
+  bool cpu_latency = false;  // the PM QoS CPU latency request (0 us) is held
 };
 
 // Called from the sending thread right after a frame was handed to the bus.
@@ -127,6 +132,7 @@ class Scheduler {
   std::atomic<bool> stall_{false};
   std::atomic<uint64_t> estop_gen_{0};  // a frame picked before an e-stop is dropped
   SchedulerCounters counters_;
+  CpuLatencyRequest cpu_latency_;
   std::vector<int64_t> periods_;  // ring of frame-to-frame intervals while streaming, ns
   size_t period_next_ = 0;
   std::vector<int64_t> all_periods_;
