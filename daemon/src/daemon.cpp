@@ -10,8 +10,8 @@
 #include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
 #include "pinarray/feedback_t.hpp"     // pinarray::feedback_t
 #include "pinarray/status_t.hpp"       // pinarray::status_t
-#include "plan_validate.hpp"           // plan_from_bytes, command_from_bytes, geometry_frames
-#include "socketcan_bus.hpp"           // SocketCanBus
+#include "plan_validate.hpp"  // plan_from_bytes, command_from_bytes, geometry_frames, kMaxPlanItems
+#include "socketcan_bus.hpp"  // SocketCanBus
 
 namespace pinarrayd {
 
@@ -51,6 +51,9 @@ std::string Daemon::start() {
     shadow_.push_back(c);
   }
   predicted_ = shadow_;
+  pred_base_ = shadow_;
+  pred_frames_.reserve(kMaxPlanItems + 2);  // + the CLEAR and LATCH of a latched plan
+  pred_cmds_.reserve(64);
 
   lcm_ = std::make_unique<lcm::LCM>(cfg_.lcm_url);
   if (!lcm_->good())
@@ -63,6 +66,7 @@ std::string Daemon::start() {
   sc.mode = cfg_.mode == "bus-limited" ? SchedMode::BusLimited : SchedMode::Periodic;
   sc.realtime = cfg_.realtime;
   sc.rt_priority = cfg_.rt_priority;
+  sc.cpu_latency_qos = cpu_latency_qos_;
   try {
     sched_ = std::make_unique<Scheduler>(*bus_, sc);
   } catch (const std::exception& e) {
@@ -145,12 +149,14 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
   trace->validated_ns = mono_ns();
   trace->plan_id = r.plan.id;
   {
-    // The final shape: what the modules have been sent so far plus this whole plan.
+    // The final shape is what the modules have been sent so far plus this whole plan; it is
+    // worked out later, off this path (update_prediction).
     std::lock_guard<std::mutex> lk(mu_);
-    predicted_ = shadow_;
-    for (const pa_frame& f : r.plan.frames) {
-      for (pa_core& c : predicted_) pa_core_handle(&c, &f);
-    }
+    pred_base_ = shadow_;
+    pred_frames_.assign(r.plan.frames.begin(), r.plan.frames.end());
+    pred_cmds_.clear();
+    pred_pending_ = true;
+    ++pred_gen_;
     trace->submitted_ns = mono_ns();
     trace_ = *trace;  // before the submit: its first frame may go out at once
   }
@@ -197,7 +203,11 @@ void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
     std::lock_guard<std::mutex> lk(mu_);
     for (pa_core& c : shadow_) pa_core_handle(&c, &f);
     if (plan_id == 0) {  // commands are not in the plan's prediction yet
-      for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+      if (pred_pending_) {
+        pred_cmds_.push_back(f);
+      } else {
+        for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+      }
     }
     if (plan_id != 0 && plan_id != counters_.last_plan_id) {  // the first frame of a new plan
       counters_.last_plan_id = plan_id;
@@ -290,8 +300,35 @@ void Daemon::publish_status() {
   lcm_->publish(cfg_.prefix + "STATUS", &s);
 }
 
+void Daemon::update_prediction() {
+  std::vector<pa_core> p;
+  std::vector<pa_frame> frames;
+  uint64_t gen = 0;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    if (!pred_pending_) return;
+    p = pred_base_;
+    frames = pred_frames_;
+    gen = pred_gen_;
+  }
+  // The heavy part (every frame on every module) without the lock: the sending thread's
+  // hand-off hook takes it after each frame.
+  for (const pa_frame& f : frames) {
+    for (pa_core& c : p) pa_core_handle(&c, &f);
+  }
+  std::lock_guard<std::mutex> lk(mu_);
+  if (gen != pred_gen_) return;  // a newer plan came meanwhile: its prediction next time
+  for (const pa_frame& f : pred_cmds_) {
+    for (pa_core& c : p) pa_core_handle(&c, &f);
+  }
+  predicted_.swap(p);
+  pred_cmds_.clear();
+  pred_pending_ = false;
+}
+
 void Daemon::publish_array() {
   if (!sim_) return;
+  update_prediction();
   const std::vector<SimModuleView> v = sim_->snapshot();
   pinarray::array_state_t a;
   a.utime = real_ns() / 1000;
@@ -326,14 +363,14 @@ std::string Daemon::status_line() const {
   char buf[400];
   std::snprintf(buf, sizeof(buf),
                 "bus %s state %d sent %lld plans %lld rejected %lld queue %d misses %lld "
-                "period p50 %.1f p99 %.1f max %.1f us enobufs %lld rx %lld drop %lld%s%s",
+                "period p50 %.1f p99 %.1f max %.1f us enobufs %lld rx %lld drop %lld%s%s%s",
                 bus_->name().c_str(), static_cast<int>(bus_->state()),
                 static_cast<long long>(sc.frames_sent), static_cast<long long>(dc.plans_received),
                 static_cast<long long>(dc.plans_rejected), sc.queue_depth,
                 static_cast<long long>(sc.deadline_misses), ps.p50_us, ps.p99_us, ps.max_us,
                 static_cast<long long>(bc.enobufs), static_cast<long long>(bc.rx_frames),
                 static_cast<long long>(bc.rx_dropped), sc.realtime ? " rt" : "",
-                sc.memlocked ? " mlocked" : "");
+                sc.memlocked ? " mlocked" : "", sc.cpu_latency ? " cpu-latency-0" : "");
   return buf;
 }
 

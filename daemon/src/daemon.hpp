@@ -67,6 +67,8 @@ class Daemon {
   // Before start(): false moves LCM handling back to the status thread (run()), which hands each
   // plan to the sending thread; for the latency benchmark's side-by-side comparison.
   void set_lcm_on_sender(bool on) { lcm_on_sender_ = on; }
+  // Before start(): false leaves the PM QoS CPU latency alone (benchmarks: with and without).
+  void set_cpu_latency_qos(bool on) { cpu_latency_qos_ = on; }
   // Hook for benchmarks: called on the sending thread when a plan's first frame went out.
   void set_plan_trace_hook(PlanTraceHook h) { trace_hook_ = std::move(h); }
 
@@ -97,11 +99,22 @@ class Daemon {
   DaemonCounters counters_;
   PlanTrace trace_;  // the newest submitted plan's stamps, until its first frame goes out
   std::vector<pa_core> shadow_;     // every frame handed to the bus, applied in order
-  std::vector<pa_core> predicted_;  // shadow + the rest of the latest plan: the final shape
+  std::vector<pa_core> predicted_;  // the final shape: shadow when the newest plan came + that
+                                    // plan + the commands sent since
+  // The newest plan's prediction is worked out by the status thread (publish_array), not on the
+  // path from receive to first frame: the handler only copies its inputs (no allocation: the
+  // buffers are reserved at start).
+  void update_prediction();
+  bool pred_pending_ = false;
+  uint64_t pred_gen_ = 0;
+  std::vector<pa_core> pred_base_;     // shadow_ when the plan arrived
+  std::vector<pa_frame> pred_frames_;  // the plan's frames
+  std::vector<pa_frame> pred_cmds_;    // commands handed to the bus since, in order
   std::atomic<bool> rx_running_{false};
   std::thread rx_thread_;
   bool started_ = false;
   bool lcm_on_sender_ = true;
+  bool cpu_latency_qos_ = true;
   int64_t last_reject_log_ns_ = 0;
   int suppressed_rejects_ = 0;
 };
