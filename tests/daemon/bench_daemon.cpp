@@ -39,6 +39,15 @@ SimConfig sim4x4(int64_t bitrate, int txq, bool rt) {
   return c;
 }
 
+double load1() {
+  double l = -1;
+  if (FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf", &l) != 1) l = -1;
+    std::fclose(f);
+  }
+  return l;
+}
+
 double pct(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -59,11 +68,12 @@ Plan random_terms(int n, uint32_t seed) {
   return p;
 }
 
-void period_bench(double t_msg_s, int frames, bool rt) {
+void period_bench(double t_msg_s, int frames, bool rt, bool qos) {
   SimBus bus(sim4x4(500000, 10, rt));
   SchedulerConfig sc;
   sc.t_msg_ns = static_cast<int64_t>(t_msg_s * 1e9);
   sc.realtime = rt;
+  sc.cpu_latency_qos = qos;
   sc.record_all_periods = true;
   Scheduler s(bus, sc);
   s.start();
@@ -76,11 +86,10 @@ void period_bench(double t_msg_s, int frames, bool rt) {
   for (int64_t d : s.period_samples_ns())
     err.push_back(std::fabs(static_cast<double>(d) / 1e3 - t_msg_s * 1e6));
   std::printf(
-      "period T_msg %.0f ms, %zu intervals, SCHED_FIFO %s: |error| p50 %.1f us, p99 %.1f us, max "
-      "%.1f us; "
-      "deadline misses %lld\n",
-      t_msg_s * 1e3, err.size(), c.realtime ? "yes" : "no", pct(err, 0.5), pct(err, 0.99),
-      err.empty() ? 0.0 : *std::max_element(err.begin(), err.end()),
+      "period T_msg %.0f ms, %zu intervals, SCHED_FIFO %s, CPU latency 0 %s: |error| p50 %.1f us, "
+      "p99 %.1f us, max %.1f us; deadline misses %lld\n",
+      t_msg_s * 1e3, err.size(), c.realtime ? "yes" : "no", c.cpu_latency ? "held" : "no",
+      pct(err, 0.5), pct(err, 0.99), err.empty() ? 0.0 : *std::max_element(err.begin(), err.end()),
       static_cast<long long>(c.deadline_misses));
 }
 
@@ -121,7 +130,8 @@ struct Target {
 // SCHED_OTHER thread in lcm.handle(), as any client. Reference "rt": its handle thread is
 // SCHED_FIFO at the sender's priority. LCM's own receive thread is SCHED_OTHER in all four: it is
 // created by subscribe() on this thread.
-void latency_bench(int plans, bool rt, int run, const std::string& variants) {
+void latency_bench(int plans, bool rt, bool qos, int run, const std::string& variants,
+                   int daemon_cpu) {
   const int port = 20000 + (getpid() * 7 + run * 5) % 40000;
   auto url = [](int p) { return "udpm://239.255.76.67:" + std::to_string(p) + "?ttl=0"; };
   // Which daemons take part: the default design, the earlier one, or both side by side.
@@ -140,12 +150,25 @@ void latency_bench(int plans, bool rt, int run, const std::string& variants) {
     finish_config(&cfg);
     tg[k].d = std::make_unique<Daemon>(cfg);
     tg[k].d->set_lcm_on_sender(k == 0);
+    tg[k].d->set_cpu_latency_qos(qos);
     Target* t = &tg[k];
     t->d->set_plan_trace_hook([t](const PlanTrace& tr) {
       std::lock_guard<std::mutex> lk(t->mu);
       t->traces.emplace(tr.plan_id, tr);
     });
-    if (!t->d->start().empty()) {
+    // --daemon-cpu: every thread the daemon starts (sender, simulated bus, LCM's receive thread)
+    // inherits this thread's affinity, so they share one CPU; this thread is let go after.
+    cpu_set_t all, one;
+    const bool pin =
+        daemon_cpu >= 0 && pthread_getaffinity_np(pthread_self(), sizeof(all), &all) == 0;
+    if (pin) {
+      CPU_ZERO(&one);
+      CPU_SET(daemon_cpu, &one);
+      pthread_setaffinity_np(pthread_self(), sizeof(one), &one);
+    }
+    const std::string err = t->d->start();
+    if (pin) pthread_setaffinity_np(pthread_self(), sizeof(all), &all);
+    if (!err.empty()) {
       std::printf("latency: daemon did not start\n");
       return;
     }
@@ -179,6 +202,7 @@ void latency_bench(int plans, bool rt, int run, const std::string& variants) {
   if (variants != "sender") order.push_back(2);
   order.push_back(3);
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const bool qos_held = tg[kinds[0]].d->scheduler().counters().cpu_latency;
   for (int i = 1; i <= plans; ++i) {
     pinarray::plan_t p = testing_pa::plan(
         {testing_pa::item(PA_K_T_RBF, 0, {1000, 2000, 64, 64}, true)}, 0, false, i);
@@ -197,9 +221,11 @@ void latency_bench(int plans, bool rt, int run, const std::string& variants) {
   rt_thr.join();
   const int64_t real_minus_mono = real_ns() - mono_ns();
 
-  std::printf("latency run %d: %d plans each (1 frame), sim 4x4, sender SCHED_FIFO %s, ref-rt %s\n",
-              run, plans, tg[kinds[0]].d->scheduler().counters().realtime ? "yes" : "no",
-              ref_rt ? "yes" : "no");
+  std::printf(
+      "latency run %d: %d plans each (1 frame), sim 4x4, sender SCHED_FIFO %s, ref-rt %s, PM QoS "
+      "CPU latency 0 %s, daemon CPU %d, load %.2f\n",
+      run, plans, tg[kinds[0]].d->scheduler().counters().realtime ? "yes" : "no",
+      ref_rt ? "yes" : "no", qos_held ? "held" : "not held", daemon_cpu, load1());
   for (int k : kinds) {
     std::vector<double> total, pub_kernel, kernel_handler, handler_valid, valid_submit, submit_sent;
     std::lock_guard<std::mutex> lk(tg[k].mu);
@@ -242,11 +268,12 @@ void latency_bench(int plans, bool rt, int run, const std::string& variants) {
   std::fflush(stdout);
 }
 
-void throughput_bench(int64_t bitrate, double seconds, bool rt) {
+void throughput_bench(int64_t bitrate, double seconds, bool rt, bool qos) {
   SimBus bus(sim4x4(bitrate, 10, rt));
   SchedulerConfig sc;
   sc.mode = SchedMode::BusLimited;
   sc.realtime = rt;
+  sc.cpu_latency_qos = qos;
   Scheduler s(bus, sc);
   const int n = static_cast<int>(seconds * static_cast<double>(bitrate) / 120.0);
   Plan p = random_terms(n, 2);
@@ -289,27 +316,32 @@ int main(int argc, char** argv) {
   std::string only = "all";
   int plans = 500, runs = 1;
   app.add_flag("--no-realtime", no_rt, "no SCHED_FIFO / mlockall for the sending thread");
+  bool no_qos = false;
+  app.add_flag("--no-cpu-latency", no_qos, "do not hold the PM QoS CPU latency at 0 us");
   app.add_option("--only", only, "period | latency | throughput | all")
       ->check(CLI::IsMember({"period", "latency", "throughput", "all"}));
   app.add_option("--plans", plans, "plans per latency run")->check(CLI::Range(10, 100000));
   app.add_option("--runs", runs, "latency runs")->check(CLI::Range(1, 100));
+  int daemon_cpu = -1;
+  app.add_option("--daemon-cpu", daemon_cpu, "latency: run the daemons' threads on this CPU")
+      ->check(CLI::Range(0, CPU_SETSIZE - 1));
   std::string variants = "sender";
   app.add_option("--variants", variants,
                  "latency: sender (LCM on the sending thread), thread (LCM thread + hand-off), "
                  "both (side by side in one run)")
       ->check(CLI::IsMember({"sender", "thread", "both"}));
   CLI11_PARSE(app, argc, argv);
-  const bool rt = !no_rt;
+  const bool rt = !no_rt, qos = !no_qos;
   if (only == "all" || only == "period") {
-    period_bench(0.005, 1000, rt);
-    period_bench(0.001, 5000, rt);
+    period_bench(0.005, 1000, rt, qos);
+    period_bench(0.001, 5000, rt, qos);
   }
   if (only == "all" || only == "latency") {
-    for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, r, variants);
+    for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, qos, r, variants, daemon_cpu);
   }
   if (only == "all" || only == "throughput") {
-    throughput_bench(500000, 2.0, rt);
-    throughput_bench(1000000, 2.0, rt);
+    throughput_bench(500000, 2.0, rt, qos);
+    throughput_bench(1000000, 2.0, rt, qos);
   }
   return 0;
 }
