@@ -1,6 +1,6 @@
 # Daemon tests: unit tests, the sanitizer fuzz run, systemd checks, the end-to-end sim run with
 # the Python client, and the AF_CAN tests the vcan VM runs (pinarray_vcan_test).
-set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config)
+set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config test_daemon)
 foreach(t ${DAEMON_UNIT_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE pinarrayd_lib GTest::gtest_main)

@@ -1,6 +1,9 @@
-// Scheduler on the simulated bus: latest-wins plans, commands first, e-stop, restart, misses.
+// Scheduler on the simulated bus: latest-wins plans, commands first, e-stop, restart, misses, and
+// the event source (LCM's fd) handled on the sending thread.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
+#include <unistd.h>       // pipe, read, write, close
 
+#include <atomic>  // std::atomic
 #include <mutex>   // std::mutex
 #include <thread>  // std::this_thread::sleep_for
 #include <vector>  // std::vector
@@ -154,4 +157,125 @@ TEST(Scheduler, PerPlanPeriod) {
   p.t_msg_ns = 2000000;
   r.sched.submit_plan(p);
   EXPECT_TRUE(r.wait_count(20, 300)) << "20 frames at 2 ms take 40 ms, not a second";
+}
+
+namespace {
+// A pipe stands in for LCM's file descriptor in the event-source tests.
+struct Pipe {
+  int r = -1, w = -1;
+  Pipe() {
+    int fd[2];
+    if (pipe(fd) == 0) {
+      r = fd[0];
+      w = fd[1];
+    }
+  }
+  ~Pipe() {
+    if (r >= 0) close(r);
+    if (w >= 0) close(w);
+  }
+};
+}  // namespace
+
+TEST(Scheduler, EventSourceIsHandledOnTheSendingThread) {
+  Pipe p;
+  ASSERT_GE(p.r, 0);
+  SimBus bus(Rig::cfg(10));
+  Scheduler s(bus, Rig::scfg(2000000, SchedMode::Periodic));
+  std::mutex mu;
+  std::vector<std::thread::id> senders;
+  std::thread::id handler;
+  int calls = 0;
+  s.set_sent_hook([&](const pa_frame&, int64_t, int64_t) {
+    std::lock_guard<std::mutex> lk(mu);
+    senders.push_back(std::this_thread::get_id());
+  });
+  s.set_event_source(p.r, [&] {
+    char c = 0;
+    if (read(p.r, &c, 1) != 1) return false;
+    {
+      std::lock_guard<std::mutex> lk(mu);
+      handler = std::this_thread::get_id();
+      ++calls;
+    }
+    s.submit_plan(make_plan(7, 3, c));
+    return true;
+  });
+  s.start();
+  ASSERT_EQ(write(p.w, "\x05", 1), 1);
+  for (int i = 0; i < 2000 && s.counters().plan_frames_sent < 3; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  s.stop(false);
+  std::lock_guard<std::mutex> lk(mu);
+  EXPECT_EQ(calls, 1);
+  ASSERT_EQ(senders.size(), 3u) << "the plan the handler submitted went out";
+  EXPECT_NE(handler, std::this_thread::get_id());
+  for (const std::thread::id& t : senders) EXPECT_EQ(t, handler) << "handled where it is sent";
+}
+
+TEST(Scheduler, MessageWhileStreamingKeepsTheDeadlines) {
+  // A message that wakes the sender between frames must not make it send early: the newer plan
+  // takes the next slot of the same absolute grid (latest wins, no frame closer than T_msg).
+  Pipe p;
+  ASSERT_GE(p.r, 0);
+  const int64_t T = 10000000;  // 10 ms
+  SimBus bus(Rig::cfg(10));
+  Scheduler s(bus, Rig::scfg(T, SchedMode::Periodic));
+  std::mutex mu;
+  std::vector<Sent> sent;
+  s.set_sent_hook([&](const pa_frame& f, int64_t id, int64_t t) {
+    std::lock_guard<std::mutex> lk(mu);
+    sent.push_back({f, id, t});
+  });
+  s.set_event_source(p.r, [&] {
+    char c = 0;
+    if (read(p.r, &c, 1) != 1) return false;
+    s.submit_plan(make_plan(2, 3, 100));
+    return true;
+  });
+  s.start();
+  s.submit_plan(make_plan(1, 50, 0));
+  for (int i = 0; i < 2000 && s.counters().plan_frames_sent < 3; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(3));  // between two deadlines
+  ASSERT_EQ(write(p.w, "x", 1), 1);
+  for (int i = 0; i < 2000 && s.counters().plans_completed < 1; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  const SchedulerCounters c = s.counters();
+  s.stop(false);
+  std::lock_guard<std::mutex> lk(mu);
+  size_t first2 = 0;
+  while (first2 < sent.size() && sent[first2].plan == 1) ++first2;
+  ASSERT_GE(first2, 3u);
+  ASSERT_EQ(sent.size() - first2, 3u) << "plan 2 whole, nothing of plan 1 after it";
+  for (size_t k = 1; k < sent.size(); ++k) {
+    // Absolute deadlines t0 + k T (re-anchored only after a counted miss): never early.
+    EXPECT_GE(sent[k].t - sent[0].t, static_cast<int64_t>(k) * T - 200000) << "frame " << k;
+  }
+  if (c.deadline_misses == 0) {
+    EXPECT_LT(sent[first2].t - sent[first2 - 1].t, 2 * T) << "plan 2 took the next slot";
+  }
+}
+
+TEST(Scheduler, BrokenEventSourceIsDropped) {
+  // A source that keeps reporting readable but fails must not spin the (realtime) thread.
+  Pipe p;
+  ASSERT_GE(p.r, 0);
+  close(p.w);  // the read end is at EOF: readable forever
+  p.w = -1;
+  SimBus bus(Rig::cfg(10));
+  Scheduler s(bus, Rig::scfg(2000000, SchedMode::Periodic));
+  std::atomic<int> calls{0};
+  s.set_event_source(p.r, [&] {
+    ++calls;
+    return false;
+  });
+  s.start();
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  s.submit_plan(make_plan(1, 2, 0));  // other threads still reach it
+  for (int i = 0; i < 2000 && s.counters().plan_frames_sent < 2; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  EXPECT_EQ(s.counters().plan_frames_sent, 2);
+  s.stop(false);
+  EXPECT_EQ(calls.load(), 1);
 }

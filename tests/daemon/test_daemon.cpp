@@ -1,0 +1,163 @@
+// The daemon over real LCM (UDP multicast, ttl=0) on the simulated bus: a plan reaches the bus
+// with its stamps, and array_state's prediction (worked out off the sending path) is the final
+// shape before the plan is out, and what the modules end at.
+#include <gtest/gtest.h>  // TEST, EXPECT_*, ASSERT_*
+#include <unistd.h>       // getpid
+
+#include <atomic>      // std::atomic
+#include <chrono>      // std::chrono::milliseconds
+#include <functional>  // std::function
+#include <memory>      // std::unique_ptr
+#include <mutex>       // std::mutex
+#include <string>      // std::string
+#include <thread>      // std::thread
+#include <vector>      // std::vector
+
+#include "daemon.hpp"                  // Daemon, PlanTrace
+#include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
+#include "pinarray/command_t.hpp"      // pinarray::command_t
+#include "test_helpers.hpp"            // testing_pa::plan, item
+
+using namespace pinarrayd;
+
+namespace {
+
+struct ArraySub {
+  std::mutex mu;
+  std::vector<pinarray::array_state_t> got;
+  void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::array_state_t* a) {
+    std::lock_guard<std::mutex> lk(mu);
+    got.push_back(*a);
+  }
+  pinarray::array_state_t last() {
+    std::lock_guard<std::mutex> lk(mu);
+    return got.empty() ? pinarray::array_state_t{} : got.back();
+  }
+};
+
+struct Running {
+  Config cfg;
+  std::unique_ptr<Daemon> d;
+  std::atomic<bool> stop{false};
+  std::thread loop;
+  explicit Running(int port_offset) {
+    cfg.bus = "sim";
+    cfg.lcm_url =
+        "udpm://239.255.76.67:" + std::to_string(21000 + (getpid() + port_offset) % 30000) +
+        "?ttl=0";
+    cfg.realtime = false;
+    cfg.t_msg_s = 0.002;
+    cfg.array_hz = 100;
+    cfg.sim_tau_s = 0.005;
+    EXPECT_EQ(finish_config(&cfg), "");
+    d = std::make_unique<Daemon>(cfg);
+  }
+  std::string start() {
+    const std::string e = d->start();
+    if (e.empty()) loop = std::thread([this] { d->run(stop); });
+    return e;
+  }
+  ~Running() {
+    stop = true;
+    if (loop.joinable()) loop.join();
+  }
+};
+
+bool wait_for(const std::function<bool()>& ok, int ms) {
+  for (int i = 0; i < ms; ++i) {
+    if (ok()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return ok();
+}
+
+pinarray::plan_t terms_plan(int n, int64_t id) {
+  std::vector<pinarray::plan_item_t> items;
+  for (int i = 0; i < n; ++i)
+    items.push_back(testing_pa::item(PA_K_T_RBF, 0, {3000 + 500 * i, 8000 - 300 * i, 90, 70}));
+  pinarray::plan_t p = testing_pa::plan(items, 0, true, id);
+  p.t_msg_s = 0.01;  // 10 ms per frame: the plan takes a while to go out
+  return p;
+}
+
+}  // namespace
+
+TEST(Daemon, PlanOverLcmReachesTheBusWithItsStamps) {
+  Running r(11);
+  std::mutex mu;
+  std::vector<PlanTrace> traces;
+  r.d->set_plan_trace_hook([&](const PlanTrace& t) {
+    std::lock_guard<std::mutex> lk(mu);
+    traces.push_back(t);
+  });
+  ASSERT_EQ(r.start(), "");
+  lcm::LCM pub(r.cfg.lcm_url);
+  ASSERT_TRUE(pub.good());
+  // The geometry frames go first; then a plan published over LCM reaches the bus.
+  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().queue_depth == 0; }, 2000));
+  pinarray::plan_t p = terms_plan(2, 42);
+  pub.publish(r.cfg.prefix + "PLAN", &p);
+  ASSERT_TRUE(wait_for([&] { return r.d->counters().last_plan_id == 42; }, 2000));
+  std::lock_guard<std::mutex> lk(mu);
+  ASSERT_EQ(traces.size(), 1u);
+  const PlanTrace& t = traces[0];
+  EXPECT_EQ(t.plan_id, 42);
+  EXPECT_GT(t.kernel_rx_real_ns, 0) << "LCM's receive stamp";
+  EXPECT_LE(t.handler_ns, t.validated_ns);
+  EXPECT_LE(t.validated_ns, t.submitted_ns);
+  EXPECT_LE(t.submitted_ns, t.sent_ns);
+}
+
+TEST(Daemon, PredictionIsTheFinalShapeBeforeThePlanIsOut) {
+  Running r(23);
+  ASSERT_EQ(r.start(), "");
+  ArraySub sub;
+  lcm::LCM lc(r.cfg.lcm_url);
+  lc.subscribe(r.cfg.prefix + "ARRAY", &ArraySub::on, &sub);
+  std::atomic<bool> done{false};
+  std::thread rx([&] {
+    while (!done) lc.handleTimeout(10);
+  });
+  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().queue_depth == 0; }, 2000));
+  const std::vector<uint8_t> b = testing_pa::bytes(terms_plan(12, 7));  // 13 frames, 130 ms
+  r.d->handle_plan_bytes(b.data(), b.size());
+  // Shortly after, while most of the plan is still queued: predicted is already final.
+  ASSERT_TRUE(wait_for(
+      [&] {
+        const SchedulerCounters c = r.d->scheduler().counters();
+        return c.plan_frames_sent >= 2 && c.queue_depth > 5;
+      },
+      2000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(25));  // > 1 / array_hz
+  const pinarray::array_state_t early = sub.last();
+  ASSERT_GT(r.d->scheduler().counters().queue_depth, 0) << "the plan is still going out";
+  ASSERT_EQ(early.n, 16);
+  // Sent out, modules settled (tau 5 ms): the targets are what was predicted, bit for bit
+  // (the prediction runs the same module core on the same frames).
+  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().plans_completed >= 1; }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  const pinarray::array_state_t late = sub.last();
+  ASSERT_EQ(late.n, 16);
+  int differs = 0;
+  for (int i = 0; i < 16; ++i) {
+    EXPECT_EQ(late.predicted[i], early.predicted[i]) << "cell " << i;
+    EXPECT_EQ(late.target[i], late.predicted[i]) << "cell " << i;
+    if (early.target[i] != late.target[i]) ++differs;
+  }
+  EXPECT_GT(differs, 0) << "early on, the modules were not at the final shape yet";
+  // A command sent after the plan lands in the prediction too: CLEAR -> the zero level.
+  pinarray::command_t c{};
+  c.version = pinarray::command_t::VERSION;
+  c.command = pinarray::command_t::CLEAR;
+  std::vector<uint8_t> cb(static_cast<size_t>(c.getEncodedSize()));
+  c.encode(cb.data(), 0, static_cast<int>(cb.size()));
+  r.d->handle_command_bytes(cb.data(), cb.size());
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  const pinarray::array_state_t cleared = sub.last();
+  for (int i = 0; i < 16; ++i) {
+    EXPECT_FLOAT_EQ(cleared.predicted[i], static_cast<float>(r.cfg.level)) << "cell " << i;
+    EXPECT_EQ(cleared.target[i], cleared.predicted[i]) << "cell " << i;
+  }
+  done = true;
+  rx.join();
+}
