@@ -1,9 +1,11 @@
 // pinarrayd benchmarks (not a ctest): period error on the simulated bus at T_msg = 1 and 5 ms,
 // LCM publish -> frame handed to the bus, and bus-limited throughput against the exact line rate.
 // Results go to docs/bench/daemon.md with this command line.
-#include <pthread.h>  // pthread_setschedparam
-#include <sched.h>    // SCHED_FIFO
-#include <unistd.h>   // getpid
+#include <poll.h>         // poll
+#include <pthread.h>      // pthread_setschedparam, pthread_setaffinity_np
+#include <sched.h>        // SCHED_FIFO, cpu_set_t
+#include <sys/eventfd.h>  // eventfd
+#include <unistd.h>       // getpid, read, write, close
 
 #include <algorithm>      // std::sort
 #include <atomic>         // std::atomic
@@ -19,8 +21,10 @@
 #include <CLI/CLI.hpp>  // CLI::App
 
 #include "can_timing.hpp"       // can_frame_ns
+#include "cpu_latency.hpp"      // CpuLatencyRequest
 #include "daemon.hpp"           // Daemon, PlanTrace
 #include "pinarray/plan_t.hpp"  // pinarray::plan_t
+#include "plan_validate.hpp"    // plan_from_bytes
 #include "scheduler.hpp"        // Scheduler
 #include "sim_bus.hpp"          // SimBus
 #include "test_helpers.hpp"     // testing_pa::frame, plan, item
@@ -308,6 +312,113 @@ void throughput_bench(int64_t bitrate, double seconds, bool rt, bool qos) {
       static_cast<long long>(bc.tx_frames - st.host_frames), static_cast<long long>(bc.enobufs));
 }
 
+// What the sending thread does with a plan before its first frame (decode, validate, encode), and
+// what it no longer does there (the 16-module prediction, now on the status thread), by plan size.
+void plan_cost_bench() {
+  const Layout layout = Layout::raster(4, 4);
+  for (int n : {1, 64, 512, 4096}) {
+    std::vector<pinarray::plan_item_t> items;
+    for (int i = 0; i < n; ++i)
+      items.push_back(testing_pa::item(PA_K_T_RBF, 0, {1000 + i % 30000, 2000, 64, 64}));
+    const std::vector<uint8_t> b = testing_pa::bytes(testing_pa::plan(items, 0, false, 1));
+    std::vector<double> dv, pr;
+    for (int k = 0; k < 31; ++k) {
+      const int64_t t0 = mono_ns();
+      const PlanResult r = plan_from_bytes(b.data(), b.size(), layout);
+      const int64_t t1 = mono_ns();
+      if (!r.ok) {
+        std::printf("plan cost: rejected: %s\n", r.reason.c_str());
+        return;
+      }
+      std::vector<pa_core> cores(layout.modules.size());
+      for (size_t m = 0; m < cores.size(); ++m) pa_core_init(&cores[m], 0, layout.modules[m].node);
+      const int64_t t2 = mono_ns();
+      for (const pa_frame& f : r.plan.frames) {
+        for (pa_core& c : cores) pa_core_handle(&c, &f);
+      }
+      const int64_t t3 = mono_ns();
+      dv.push_back(static_cast<double>(t1 - t0) / 1e3);
+      pr.push_back(static_cast<double>(t3 - t2) / 1e3);
+    }
+    std::printf(
+        "plan cost, %4d items (%6zu bytes), hot: decode+validate+encode p50 %7.1f us; prediction "
+        "on 16 modules p50 %7.1f us\n",
+        n, b.size(), pct(dv, 0.5), pct(pr, 0.5));
+  }
+}
+
+// The cost of waking a thread that sleeps in poll() on an eventfd (how the sending thread waits),
+// from a thread on the other CPU, with and without the PM QoS CPU latency request.
+void wake_bench(bool rt) {
+  cpu_set_t cpus;
+  if (sched_getaffinity(0, sizeof(cpus), &cpus) != 0 || CPU_COUNT(&cpus) < 2) {
+    std::printf("wake: needs two CPUs\n");
+    return;
+  }
+  int c0 = -1, c1 = -1;
+  for (int c = 0; c < CPU_SETSIZE && c1 < 0; ++c) {
+    if (!CPU_ISSET(c, &cpus)) continue;
+    (c0 < 0 ? c0 : c1) = c;
+  }
+  auto pin = [](int c) {
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(c, &one);
+    pthread_setaffinity_np(pthread_self(), sizeof(one), &one);
+  };
+  for (int with_qos = 0; with_qos < 2; ++with_qos) {
+    CpuLatencyRequest qos;
+    const bool held = with_qos && qos.acquire(0);
+    if (with_qos && !held) {
+      std::printf("wake: PM QoS request not permitted\n");
+      return;
+    }
+    const int efd = eventfd(0, 0);
+    std::atomic<int64_t> woke{0};
+    std::atomic<bool> stop{false};
+    std::thread t([&] {
+      pin(c1);
+      if (rt) {
+        sched_param sp{};
+        sp.sched_priority = 50;
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+      }
+      while (!stop) {
+        pollfd p{efd, POLLIN, 0};
+        if (poll(&p, 1, -1) != 1) continue;
+        const int64_t now = mono_ns();
+        uint64_t v = 0;
+        if (read(efd, &v, sizeof(v)) == sizeof(v)) woke = now;
+      }
+    });
+    std::thread w([&] {
+      pin(c0);
+      std::vector<double> call, lat;
+      for (int i = 0; i < 400; ++i) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));  // both CPUs go idle
+        const int64_t t0 = mono_ns();
+        const uint64_t one = 1;
+        if (write(efd, &one, sizeof(one)) != sizeof(one)) break;
+        const int64_t t1 = mono_ns();
+        while (woke.load() < t0) std::this_thread::sleep_for(std::chrono::microseconds(50));
+        call.push_back(static_cast<double>(t1 - t0) / 1e3);
+        lat.push_back(static_cast<double>(woke.load() - t0) / 1e3);
+      }
+      std::printf(
+          "wake (eventfd -> poll, CPU %d -> %d, wakee %s), PM QoS CPU latency 0 %s: write() %s; "
+          "woken thread running %s\n",
+          c0, c1, rt ? "SCHED_FIFO" : "SCHED_OTHER", held ? "held" : "not held",
+          stats(call).c_str(), stats(lat).c_str());
+      stop = true;
+      const uint64_t one = 1;
+      (void)!write(efd, &one, sizeof(one));
+    });
+    w.join();
+    t.join();
+    close(efd);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -318,8 +429,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-realtime", no_rt, "no SCHED_FIFO / mlockall for the sending thread");
   bool no_qos = false;
   app.add_flag("--no-cpu-latency", no_qos, "do not hold the PM QoS CPU latency at 0 us");
-  app.add_option("--only", only, "period | latency | throughput | all")
-      ->check(CLI::IsMember({"period", "latency", "throughput", "all"}));
+  app.add_option("--only", only, "period | latency | throughput | plan-cost | wake | all")
+      ->check(CLI::IsMember({"period", "latency", "throughput", "plan-cost", "wake", "all"}));
   app.add_option("--plans", plans, "plans per latency run")->check(CLI::Range(10, 100000));
   app.add_option("--runs", runs, "latency runs")->check(CLI::Range(1, 100));
   int daemon_cpu = -1;
@@ -339,6 +450,8 @@ int main(int argc, char** argv) {
   if (only == "all" || only == "latency") {
     for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, qos, r, variants, daemon_cpu);
   }
+  if (only == "plan-cost") plan_cost_bench();
+  if (only == "wake") wake_bench(rt);
   if (only == "all" || only == "throughput") {
     throughput_bench(500000, 2.0, rt, qos);
     throughput_bench(1000000, 2.0, rt, qos);
