@@ -77,8 +77,11 @@ std::string Daemon::start() {
   // while the sender is idle goes to the bus from the same thread that decoded it, with no
   // second wake-up. LCM's own receive thread was started by subscribe() above, from this
   // (non-realtime) thread, so it does not inherit SCHED_FIFO.
-  if (lcm_on_sender_)
-    sched_->set_event_source(lcm_->getFileno(), [this] { return lcm_->handle() == 0; });
+  if (lcm_on_sender_) {
+    const int fd = lcm_->getFileno();
+    if (fd < 0) return "LCM gave no file descriptor to wait on";
+    sched_->set_event_source(fd, [this] { return lcm_->handle() == 0; });
+  }
   if (cfg_.send_geometry) {
     for (const pa_frame& f : geometry_frames(cfg_.layout, level)) sched_->submit_command(f);
   }
