@@ -4,13 +4,14 @@
 #include <algorithm>  // std::min, std::max
 #include <cmath>      // std::lround
 #include <cstdio>     // std::fprintf
+#include <exception>  // std::exception
 #include <utility>    // std::move
 
 #include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
 #include "pinarray/feedback_t.hpp"     // pinarray::feedback_t
 #include "pinarray/status_t.hpp"       // pinarray::status_t
-#include "plan_validate.hpp"           // plan_from_bytes, command_from_bytes, geometry_frames
-#include "socketcan_bus.hpp"           // SocketCanBus
+#include "plan_validate.hpp"  // plan_from_bytes, command_from_bytes, geometry_frames, kMaxPlanItems
+#include "socketcan_bus.hpp"  // SocketCanBus
 
 namespace pinarrayd {
 
@@ -54,6 +55,9 @@ std::string Daemon::start() {
     shadow_.push_back(c);
   }
   predicted_ = shadow_;
+  pred_base_ = shadow_;
+  pred_frames_.reserve(kMaxPlanItems + 2);  // + the CLEAR and LATCH of a latched plan
+  pred_cmds_.reserve(64);
 
   lcm_ = std::make_unique<lcm::LCM>(cfg_.lcm_url);
   if (!lcm_->good())
@@ -66,8 +70,22 @@ std::string Daemon::start() {
   sc.mode = cfg_.mode == "bus-limited" ? SchedMode::BusLimited : SchedMode::Periodic;
   sc.realtime = cfg_.realtime;
   sc.rt_priority = cfg_.rt_priority;
-  sched_ = std::make_unique<Scheduler>(*bus_, sc);
+  sc.cpu_latency_qos = cpu_latency_qos_;
+  try {
+    sched_ = std::make_unique<Scheduler>(*bus_, sc);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
   sched_->set_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) { on_sent(f, id, t); });
+  // Plans and commands are handled on the sending thread while it waits: a plan that arrives
+  // while the sender is idle goes to the bus from the same thread that decoded it, with no
+  // second wake-up. LCM's own receive thread was started by subscribe() above, from this
+  // (non-realtime) thread, so it does not inherit SCHED_FIFO.
+  if (lcm_on_sender_) {
+    const int fd = lcm_->getFileno();
+    if (fd < 0) return "LCM gave no file descriptor to wait on";
+    sched_->set_event_source(fd, [this] { return lcm_->handle() == 0; });
+  }
   if (cfg_.send_geometry) {
     for (const pa_frame& f : geometry_frames(cfg_.layout, level)) sched_->submit_command(f);
   }
@@ -120,6 +138,12 @@ void Daemon::reject(const std::string& reason) {
 }
 
 void Daemon::handle_plan_bytes(const void* buf, size_t n) {
+  PlanTrace t;
+  t.handler_ns = mono_ns();
+  handle_plan(buf, n, &t);
+}
+
+void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     ++counters_.plans_received;
@@ -147,23 +171,21 @@ void Daemon::handle_plan_bytes(const void* buf, size_t n) {
   }
   shared_plan_id_ = r.start_utime > 0 ? r.plan.id : 0;
   shared_plan_start_ = r.start_utime;
-  // The final shape: what the modules have been sent so far plus this whole plan. It costs
-  // frames x modules core updates, so the plan goes to the scheduler first and the prediction
-  // is worked out from a copy of the shadow taken just before (nothing of the new plan in it).
-  std::vector<pa_core> predicted;
+  trace->validated_ns = mono_ns();
+  trace->plan_id = r.plan.id;
   {
+    // The final shape is what the modules have been sent so far plus this whole plan; it is
+    // worked out later, off this path (update_prediction).
     std::lock_guard<std::mutex> lk(mu_);
-    predicted = shadow_;
+    pred_base_ = shadow_;
+    pred_frames_.assign(r.plan.frames.begin(), r.plan.frames.end());
+    pred_cmds_.clear();
+    pred_pending_ = true;
+    ++pred_gen_;
+    trace->submitted_ns = mono_ns();
+    trace_ = *trace;  // before the submit: its first frame may go out at once
   }
-  const std::vector<pa_frame> frames = r.plan.frames;
   sched_->submit_plan(std::move(r.plan));
-  for (const pa_frame& f : frames) {
-    for (pa_core& c : predicted) pa_core_handle(&c, &f);
-  }
-  {
-    std::lock_guard<std::mutex> lk(mu_);
-    predicted_ = std::move(predicted);
-  }
 }
 
 void Daemon::handle_command_bytes(const void* buf, size_t n) {
@@ -190,7 +212,10 @@ void Daemon::handle_command_bytes(const void* buf, size_t n) {
 }
 
 void Daemon::on_plan(const lcm::ReceiveBuffer* rb, const std::string&) {
-  handle_plan_bytes(rb->data, rb->data_size);
+  PlanTrace t;
+  t.handler_ns = mono_ns();
+  t.kernel_rx_real_ns = rb->recv_utime * 1000;
+  handle_plan(rb->data, rb->data_size, &t);
 }
 
 void Daemon::on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
@@ -198,18 +223,28 @@ void Daemon::on_command(const lcm::ReceiveBuffer* rb, const std::string&) {
 }
 
 void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
+  PlanTrace done;
   {
     std::lock_guard<std::mutex> lk(mu_);
     for (pa_core& c : shadow_) pa_core_handle(&c, &f);
     if (plan_id == 0) {  // commands are not in the plan's prediction yet
-      for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+      if (pred_pending_) {
+        pred_cmds_.push_back(f);
+      } else {
+        for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+      }
     }
     if (plan_id != 0 && plan_id != counters_.last_plan_id) {  // the first frame of a new plan
       counters_.last_plan_id = plan_id;
       counters_.last_plan_first_frame_utime = real_ns() / 1000;
+      if (trace_.plan_id == plan_id && trace_.sent_ns == 0) {
+        trace_.sent_ns = t_ns;
+        done = trace_;
+      }
     }
   }
   if (extra_hook_) extra_hook_(f, plan_id, t_ns);
+  if (trace_hook_ && done.sent_ns != 0) trace_hook_(done);
 }
 
 void Daemon::rx_loop() {
@@ -292,8 +327,35 @@ void Daemon::publish_status() {
   lcm_->publish(cfg_.prefix + "STATUS", &s);
 }
 
+void Daemon::update_prediction() {
+  std::vector<pa_core> p;
+  std::vector<pa_frame> frames;
+  uint64_t gen = 0;
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    if (!pred_pending_) return;
+    p = pred_base_;
+    frames = pred_frames_;
+    gen = pred_gen_;
+  }
+  // The heavy part (every frame on every module) without the lock: the sending thread's
+  // hand-off hook takes it after each frame.
+  for (const pa_frame& f : frames) {
+    for (pa_core& c : p) pa_core_handle(&c, &f);
+  }
+  std::lock_guard<std::mutex> lk(mu_);
+  if (gen != pred_gen_) return;  // a newer plan came meanwhile: its prediction next time
+  for (const pa_frame& f : pred_cmds_) {
+    for (pa_core& c : p) pa_core_handle(&c, &f);
+  }
+  predicted_.swap(p);
+  pred_cmds_.clear();
+  pred_pending_ = false;
+}
+
 void Daemon::publish_array() {
   if (!sim_) return;
+  update_prediction();
   const std::vector<SimModuleView> v = sim_->snapshot();
   pinarray::array_state_t a;
   a.utime = real_ns() / 1000;
@@ -328,14 +390,14 @@ std::string Daemon::status_line() const {
   char buf[400];
   std::snprintf(buf, sizeof(buf),
                 "bus %s state %d sent %lld plans %lld rejected %lld queue %d misses %lld "
-                "period p50 %.1f p99 %.1f max %.1f us enobufs %lld rx %lld drop %lld%s%s",
+                "period p50 %.1f p99 %.1f max %.1f us enobufs %lld rx %lld drop %lld%s%s%s",
                 bus_->name().c_str(), static_cast<int>(bus_->state()),
                 static_cast<long long>(sc.frames_sent), static_cast<long long>(dc.plans_received),
                 static_cast<long long>(dc.plans_rejected), sc.queue_depth,
                 static_cast<long long>(sc.deadline_misses), ps.p50_us, ps.p99_us, ps.max_us,
                 static_cast<long long>(bc.enobufs), static_cast<long long>(bc.rx_frames),
                 static_cast<long long>(bc.rx_dropped), sc.realtime ? " rt" : "",
-                sc.memlocked ? " mlocked" : "");
+                sc.memlocked ? " mlocked" : "", sc.cpu_latency ? " cpu-latency-0" : "");
   return buf;
 }
 
@@ -344,14 +406,20 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
   const int64_t array_ns = cfg_.array_hz > 0 ? static_cast<int64_t>(1e9 / cfg_.array_hz) : 0;
   int64_t next_status = mono_ns(), next_array = next_status, next_line = next_status + 1000000000LL;
   while (!stop.load()) {
-    // Sleep in LCM until the next thing to publish or check (few wakeups: matters on small
-    // boards and in the emulated test VM), at most 20 ms so the watchdog check stays prompt.
+    // Sleep until the next thing to publish or check (few wakeups: matters on small boards and
+    // in the emulated test VM), at most 20 ms so the watchdog check stays prompt. LCM messages
+    // are handled on the sending thread, unless set_lcm_on_sender(false) moved them here.
     {
       int64_t next = std::min(next_status, next_line);
       if (array_ns) next = std::min(next, next_array);
-      const int64_t wait_ms =
-          std::max<int64_t>(1, std::min<int64_t>(20, (next - mono_ns()) / 1000000));
-      lcm_->handleTimeout(static_cast<int>(wait_ms));
+      const int64_t now = mono_ns();
+      const int64_t until =
+          std::max<int64_t>(now + 1000000, std::min<int64_t>(next, now + 20000000));
+      if (lcm_on_sender_) {
+        sleep_until_mono(until);
+      } else {
+        lcm_->handleTimeout(static_cast<int>((until - now) / 1000000));
+      }
     }
     if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
     const int64_t now = mono_ns();

@@ -1,6 +1,6 @@
 # Daemon tests: unit tests, the sanitizer fuzz run, systemd checks, the end-to-end sim run with
 # the Python client, and the AF_CAN tests the vcan VM runs (pinarray_vcan_test).
-set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config)
+set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config test_daemon)
 foreach(t ${DAEMON_UNIT_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE pinarrayd_lib GTest::gtest_main)
@@ -92,4 +92,5 @@ endif()
 # Benchmarks (not ctest): build/tests/daemon/bench_daemon [--no-realtime]; see docs/bench/daemon.md.
 add_executable(bench_daemon bench_daemon.cpp)
 target_link_libraries(bench_daemon PRIVATE pinarrayd_lib)
+target_include_directories(bench_daemon SYSTEM PRIVATE ${CLI11_INCLUDE})
 target_compile_options(bench_daemon PRIVATE ${PINARRAY_WARNINGS})
