@@ -174,19 +174,35 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
   return act;
 }
 
-uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
+/* Everything but the term fast path: out of line, so the fast path needs no stack frame for
+ * the pa_msg. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static uint8_t
+pa_core_handle_msg(pa_core* c, const pa_frame* fr) {
   pa_msg m;
   if (pa_decode(fr, &m) != PA_OK) {
     if (c->rejects < 255u) ++c->rejects;
     return 0;
   }
-  /* Terms are the bulk of the traffic on a busy bus: straight to the accumulator, without the
-   * addressing checks and the kind switch of pa_core_apply() (same effect as its term case). */
-  if (pa_kind_is_term(m.kind)) {
-    if (m.replace) c->acc = 0;
-    c->acc = pa_sat_acc(c->acc, pa_eval(&c->geom, &m));
-    ++c->frames;
-    return pa_show(c);
-  }
   return pa_core_apply(c, &m);
+}
+
+uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
+  /* Terms are the bulk of the traffic on a busy bus: evaluated straight from the frame's bytes
+   * (pa_eval_data: no pa_decode, no pa_msg) and added, without the addressing checks and the
+   * kind switch of pa_core_apply(); same effect as decoding and its term case. Anything the
+   * fast path does not take (wrong length, unknown form, reserved bits) goes the general way
+   * and is rejected there. */
+  if ((fr->id >> 7) == PA_FC_TERM && fr->dlc == 8u) {
+    int32_t v = pa_eval_data(&c->geom, (uint8_t)(fr->id & 0x3Fu), fr->data);
+    if (v != PA_EVAL_INVALID) {
+      if ((uint8_t)fr->id & PA_TERM_REPLACE) c->acc = 0;
+      c->acc = pa_sat_acc(c->acc, v);
+      ++c->frames;
+      return pa_show(c);
+    }
+  }
+  return pa_core_handle_msg(c, fr);
 }

@@ -1,5 +1,5 @@
 /* Fixed-point evaluation of every broadcast term form at one module (shared host/AVR code). */
-#include "pinarray/term_eval.h" /* pa_geom, pa_eval, pa_cos_q15, pa_gauss_q15 */
+#include "pinarray/term_eval.h" /* pa_geom, pa_eval, pa_eval_data, pa_cos_q15, pa_gauss_q15 */
 #include "term_tables.h"        /* pa_cos_table, pa_gauss_table, PA_ROM_I16 */
 
 /* floor(num * 2^32 / den + 1/2) mod 2^32 for num < den <= 2^24, by long division: the AVR has
@@ -29,6 +29,8 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
   g->n_total = 0;
   g->k_dct1d = g->k_dct_x = g->k_dct_y = 0;
   g->p_frac = 0;
+  g->x2 = g->y2 = 0;
+  g->x64 = g->y64 = 0;
   if (cols == 0u || rows == 0u || cols > 256u || rows > 256u || x >= cols || y >= rows) return -1;
   n = (uint32_t)y * cols + x;
   total = (uint32_t)rows * cols;
@@ -43,19 +45,29 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
   g->k_dct_y = pa_frac32(2u * (uint32_t)y + 1u, 4u * (uint32_t)rows);
   /* n / N of the period in Q32 (rounded): Gabor1D distances are exact to 2^-33 period. */
   g->p_frac = pa_frac32(n, total);
+  /* The coordinates in the units of the Gabor2D (half module) and RBF (1/64 module) centres. */
+  g->x2 = (uint16_t)(2u * x);
+  g->y2 = (uint16_t)(2u * y);
+  g->x64 = (int16_t)(64 * (int16_t)x);
+  g->y64 = (int16_t)(64 * (int16_t)y);
   return 0;
 }
 
 /*
- * AVR cost notes (16 MHz ATmega328P, avr-gcc): there is an 8x8 hardware multiplier but no barrel
- * shifter, and avr-gcc shifts a 32-bit value one bit per loop iteration (a plain `p >> 13` is
- * ~100 cycles). So wide shifts are split into a free 16-bit half move plus a short 16-bit shift,
- * and both tables are monotonic over their range: every interpolation step is an unsigned
- * difference below 2^8 times an 8-bit fraction, i.e. 16-bit arithmetic.
+ * AVR cost notes (16 MHz ATmega328P, avr-gcc 5.4): the evaluation runs once per received term
+ * frame, so on a saturated 1 Mbit/s bus it has a few hundred cycles. There is an 8x8 hardware
+ * multiplier (2 cycles) but avr-gcc's widening 16x16 -> 32 multiplies are library calls with
+ * register shuffling around them, and there is no barrel shifter (a 32-bit shift costs 4
+ * cycles per bit, variable shifts loop). So: the products are inline MUL sequences
+ * (pa_mulu16 & co. below, with the plain C product beside them for every other compiler, and
+ * tests/firmware checking the AVR build against the host bit for bit); every shift is either
+ * a byte move or a short 16-bit one, or a multiply by a power of two; the tables are
+ * monotonic so an interpolation step is an 8x8 multiply.
+ *
+ * Every result is bit for bit what the straightforward evaluation (kept as the reference in
+ * tests/firmware/term_eval_ref.c) gives: the golden vectors and the error bounds in
+ * docs/protocol.md are those of the reference.
  */
-
-/* The primitives are inlined into each form's case: calls and register saves would otherwise
- * cost as much as the arithmetic. */
 #if defined(__GNUC__)
 #define PA_INLINE static inline __attribute__((always_inline))
 #define PA_NOINLINE static __attribute__((noinline))
@@ -64,28 +76,145 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
 #define PA_NOINLINE static
 #endif
 
-/* Widening 16x16 products: written so avr-gcc picks its 16x16->32 helpers, not __mulsi3. */
-/* Out of line on purpose: inlined, avr-gcc loses that both operands are 16-bit and calls
- * __mulsi3 (32x32, about twice the cycles of its 16x16 helper). */
-PA_NOINLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) {
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__)
+/* a * b, unsigned 16 x 16 -> 32: four MULs, 18 cycles (__umulhisi3 and its call: ~40). */
+PA_INLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) {
+  uint32_t r;
+  uint8_t z;
+  __asm__(
+      "mul %A2, %A3\n\t"
+      "movw %A0, r0\n\t"
+      "mul %B2, %B3\n\t"
+      "movw %C0, r0\n\t"
+      "clr %1\n\t"
+      "mul %B2, %A3\n\t"
+      "add %B0, r0\n\t"
+      "adc %C0, r1\n\t"
+      "adc %D0, %1\n\t"
+      "mul %A2, %B3\n\t"
+      "add %B0, r0\n\t"
+      "adc %C0, r1\n\t"
+      "adc %D0, %1\n\t"
+      "clr __zero_reg__"
+      : "=&r"(r), "=&r"(z)
+      : "r"(a), "r"(b));
+  return r;
+}
+/* a * b, signed 16 x 16 -> 32 (Atmel AVR201). MULSU needs r16..r23: constraint "a". */
+PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) {
+  int32_t r;
+  uint8_t z;
+  __asm__(
+      "muls %B2, %B3\n\t"
+      "movw %C0, r0\n\t"
+      "mul %A2, %A3\n\t"
+      "movw %A0, r0\n\t"
+      "clr %1\n\t"
+      "mulsu %B2, %A3\n\t"
+      "sbc %D0, %1\n\t"
+      "add %B0, r0\n\t"
+      "adc %C0, r1\n\t"
+      "adc %D0, %1\n\t"
+      "mulsu %B3, %A2\n\t"
+      "sbc %D0, %1\n\t"
+      "add %B0, r0\n\t"
+      "adc %C0, r1\n\t"
+      "adc %D0, %1\n\t"
+      "clr __zero_reg__"
+      : "=&r"(r), "=&r"(z)
+      : "a"(a), "a"(b));
+  return r;
+}
+/* a * b, unsigned 8 x 16 -> 24 (in a uint32_t). */
+PA_INLINE uint32_t pa_mulu8x16(uint8_t a, uint16_t b) {
+  uint32_t r;
+  __asm__(
+      "mul %1, %A2\n\t"
+      "movw %A0, r0\n\t"
+      "mul %1, %B2\n\t"
+      "clr %C0\n\t"
+      "clr %D0\n\t"
+      "add %B0, r0\n\t"
+      "adc %C0, r1\n\t"
+      "clr __zero_reg__"
+      : "=&r"(r)
+      : "r"(a), "r"(b));
+  return r;
+}
+/* floor(x * m / 256) for x * m < 2^32 (x >> k as a multiply by 2^(8-k), no shift loop). */
+PA_INLINE uint32_t pa_mulu32x8_shr8(uint32_t x, uint8_t m) {
+  uint32_t r;
+  __asm__(
+      "mul %A1, %2\n\t"
+      "mov %A0, r1\n\t"
+      "mul %C1, %2\n\t"
+      "mov %B0, r0\n\t"
+      "mov %C0, r1\n\t"
+      "mul %B1, %2\n\t"
+      "add %A0, r0\n\t"
+      "adc %B0, r1\n\t"
+      "clr %D0\n\t"
+      "adc %C0, %D0\n\t"
+      "mul %D1, %2\n\t"
+      "add %C0, r0\n\t"
+      "clr __zero_reg__"
+      : "=&r"(r)
+      : "r"(x), "r"(m));
+  return r;
+}
+/* p[0], p[1] from flash in one Z+ walk. */
+PA_INLINE void pa_rom_pair(const int16_t* p, uint16_t* a, uint16_t* b) {
+  uint16_t x, y;
+  __asm__(
+      "lpm %A0, Z+\n\t"
+      "lpm %B0, Z+\n\t"
+      "lpm %A1, Z+\n\t"
+      "lpm %B1, Z"
+      : "=&r"(x), "=&r"(y), "+z"(p));
+  *a = x;
+  *b = y;
+}
+#else
+PA_INLINE uint32_t pa_mulu16(uint16_t a, uint16_t b) {
   return (uint32_t)a * (uint32_t)b;
 }
 PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) {
   return (int32_t)a * (int32_t)b;
 }
+PA_INLINE uint32_t pa_mulu8x16(uint8_t a, uint16_t b) {
+  return (uint32_t)a * (uint32_t)b;
+}
+PA_INLINE uint32_t pa_mulu32x8_shr8(uint32_t x, uint8_t m) {
+  return (uint32_t)(((uint64_t)x * m) >> 8);
+}
+PA_INLINE void pa_rom_pair(const int16_t* p, uint16_t* a, uint16_t* b) {
+  *a = (uint16_t)PA_ROM_I16(p);
+  *b = (uint16_t)PA_ROM_I16(p + 1);
+}
+#endif
 
 /* floor(p / 2^k) for constant 8 < k < 16, from the 16-bit halves of p. */
 #define PA_ASR(p, k)                                                                      \
   ((int32_t)((uint32_t)(int32_t)(int16_t)(uint16_t)((uint32_t)(p) >> 16) << (16 - (k))) + \
    (int32_t)((uint16_t)(uint32_t)(p) >> (k)))
 
-PA_INLINE int16_t pa_cos_inl(uint32_t phase) {
-  /* Top 2 bits: quadrant; next 9: table index in the quadrant; next 8: interpolation. */
-  uint16_t hi = (uint16_t)(phase >> 16);
-  uint8_t quad = (uint8_t)(hi >> 14);
+/* Table value at idx + frac / 256, linearly interpolated. Both tables fall monotonically by
+ * less than 256 per step (tested), so the step times the fraction is an 8 x 8 multiply. */
+PA_INLINE uint16_t pa_interp(const int16_t* t, uint16_t idx, uint8_t frac) {
+  uint16_t a, b;
+  if (!frac) return (uint16_t)PA_ROM_I16(&t[idx]);
+  pa_rom_pair(&t[idx], &a, &b);
+  return (uint16_t)(a - (uint8_t)((uint16_t)((uint16_t)(uint8_t)(a - b) * frac + 128u) >> 8));
+}
+
+/* cos(2 pi phase / 2^32) in Q15 from hi = phase >> 16 and mid = (phase >> 8) & 0xFF: the top
+ * 2 bits are the quadrant, the next 9 the table index in it, the next 8 the interpolation;
+ * the rest does not matter. */
+PA_INLINE int16_t pa_cos_hm(uint16_t hi, uint8_t mid) {
+  uint8_t quad = (uint8_t)((uint8_t)(hi >> 8) >> 6);
   uint16_t idx = (uint16_t)((hi & 0x3FFFu) >> 5);
-  uint8_t frac = (uint8_t)(((uint8_t)hi << 3) | ((uint8_t)(phase >> 8) >> 5));
-  uint16_t a, v;
+  uint8_t frac = (uint8_t)(((uint8_t)hi << 3) | (uint8_t)(mid >> 5));
+  uint16_t v;
   if (quad & 1u) { /* cos(q pi/2 + t) for odd q mirrors t -> pi/2 - t */
     if (frac) {
       idx = (uint16_t)(511u - idx);
@@ -94,87 +223,39 @@ PA_INLINE int16_t pa_cos_inl(uint32_t phase) {
       idx = (uint16_t)(512u - idx);
     }
   }
-  a = (uint16_t)PA_ROM_I16(&pa_cos_table[idx]);
-  v = a;
-  if (frac) {
-    uint16_t diff = (uint16_t)(a - (uint16_t)PA_ROM_I16(&pa_cos_table[idx + 1u])); /* <= 101 */
-    v = (uint16_t)(a - (uint16_t)((uint16_t)(diff * frac + 128u) >> 8));
-  }
+  v = pa_interp(pa_cos_table, idx, frac);
   /* Quadrants 1 and 2 are negative. */
+  return (quad == 1u || quad == 2u) ? (int16_t)(-(int16_t)v) : (int16_t)v;
+}
+
+/* cos(2 pi turns / 256): the phase has no bits below the quadrant's 6th, so no interpolation. */
+PA_INLINE int16_t pa_cos_turns(uint8_t turns) {
+  uint8_t quad = (uint8_t)(turns >> 6);
+  uint16_t idx = (uint16_t)((uint16_t)(turns & 63u) << 3);
+  uint16_t v;
+  if (quad & 1u) idx = (uint16_t)(512u - idx);
+  v = (uint16_t)PA_ROM_I16(&pa_cos_table[idx]);
   return (quad == 1u || quad == 2u) ? (int16_t)(-(int16_t)v) : (int16_t)v;
 }
 
 /* exp(-x^2) in Q15 at x = (idx + frac / 256) / 128, idx < 512. */
 PA_INLINE int16_t pa_gauss_at(uint16_t idx, uint8_t frac) {
-  uint16_t a = (uint16_t)PA_ROM_I16(&pa_gauss_table[idx]);
-  uint16_t diff;
-  if (!frac) return (int16_t)a;
-  diff = (uint16_t)(a - (uint16_t)PA_ROM_I16(&pa_gauss_table[idx + 1u])); /* <= 221 */
-  return (int16_t)(a - (uint16_t)((uint16_t)(diff * frac + 128u) >> 8));
-}
-
-PA_INLINE int16_t pa_gauss_inl(uint32_t x) {
-  uint16_t xh = (uint16_t)(x >> 16), xl = (uint16_t)x;
-  if (xh >= 4u) return 0;
-  return pa_gauss_at((uint16_t)((xh << 7) | (xl >> 9)), (uint8_t)(xl >> 1));
+  return (int16_t)pa_interp(pa_gauss_table, idx, frac);
 }
 
 int16_t pa_cos_q15(uint32_t phase) {
-  return pa_cos_inl(phase);
+  return pa_cos_hm((uint16_t)(phase >> 16), (uint8_t)(phase >> 8));
 }
 int16_t pa_gauss_q15(uint32_t x) {
-  return pa_gauss_inl(x);
+  uint16_t xh = (uint16_t)(x >> 16), xl = (uint16_t)x;
+  if (xh >= 4u) return 0;
+  return pa_gauss_at((uint16_t)((xh << 7) | (xl >> 9)), (uint8_t)(xl >> 1));
 }
 
 /* Q15 product, rounded. */
 PA_INLINE int16_t pa_mul_q15(int16_t a, int16_t b) {
   int32_t p = pa_muls16(a, b) + (int32_t)0x4000;
   return (int16_t)((uint16_t)((uint16_t)(p >> 16) << 1) | (uint16_t)((uint16_t)p >> 15));
-}
-
-/* Gaussian of x_Q16 = v << sh, v = distance x mantissa (< 2^16), 4 <= sh <= 11 (Gabor2D). */
-PA_INLINE int16_t pa_gauss_shl(uint16_t v, uint8_t sh) {
-  if (v >= (uint16_t)(0x4000u >> (sh - 4u))) return 0; /* v << sh >= 4.0 in Q16 */
-  if (sh >= 9u) return pa_gauss_at((uint16_t)(v << (sh - 9u)), 0);
-  return pa_gauss_at((uint16_t)(v >> (9u - sh)), (uint8_t)(v << (sh - 1u)));
-}
-
-/* 2^(24 - e): below it, hi16(ad) * mant can still give x < 4 (see pa_gauss_period). */
-static const uint32_t pa_period_limit[16] PA_ROM = {
-    1ul << 24, 1ul << 23, 1ul << 22, 1ul << 21, 1ul << 20, 1ul << 19, 1ul << 18, 1ul << 17,
-    1ul << 16, 1ul << 15, 1ul << 14, 1ul << 13, 1ul << 12, 1ul << 11, 1ul << 10, 1ul << 9};
-
-/* Gaussian of x = ad * M / 2^32 for a period-fraction distance ad (Q32) and the Gabor1D
- * envelope M = mant * 2^(e - 6), 256 <= mant < 512, 0 <= e <= 15. A first test on the top half
- * of ad drops far modules; the rest have ad < 2^(32-e), so ad' = ad * 2^(e-13) < 2^19 keeps
- * x to 2^-16 and ad' * mant fits 32 bits, with x_Q16 = ad' * mant / 2^9. */
-
-PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint16_t mant, uint8_t e) {
-  uint32_t p;
-  uint16_t idx;
-  if (pa_mulu16((uint16_t)(ad >> 16), mant) >= PA_ROM_U32(&pa_period_limit[e])) return 0;
-  if (e <= 13u) {
-    uint8_t r = (uint8_t)(13u - e);
-    if (r >= 8u) {
-      ad >>= 8;
-      r = (uint8_t)(r - 8u);
-    }
-    while (r--) ad >>= 1;
-  } else {
-    ad <<= (uint8_t)(e - 13u);
-  }
-  /* the top half of ad' is below 8: that product fits 16 bits */
-  p = ((uint32_t)(uint16_t)((uint16_t)(ad >> 16) * mant) << 16) + pa_mulu16((uint16_t)ad, mant);
-  idx = (uint16_t)((uint16_t)(p >> 16) >> 2);
-  if (idx >= 512u) return 0;
-  return pa_gauss_at(idx, (uint8_t)((uint16_t)(p >> 8) >> 2));
-}
-
-/* Gaussian of x in Q20 (RBF: distance in 1/64 module times W). */
-PA_INLINE int16_t pa_gauss_q20(uint32_t x) {
-  uint16_t xh = (uint16_t)(x >> 16), xl = (uint16_t)x;
-  if (xh >= 64u) return 0;
-  return pa_gauss_at((uint16_t)((xh << 3) | (xl >> 13)), (uint8_t)(xl >> 5));
 }
 
 /* a (units of 4 hu) * c (Q15) * w, w = 2^log2w in 1..4: result in hu, rounded. */
@@ -190,120 +271,289 @@ PA_INLINE int32_t pa_amp_cos(int16_t a, int16_t c, uint8_t log2w) {
   }
 }
 
-/* a (units of 4 hu) * c (Q15) * g (Q15) * w: result in hu. */
-PA_INLINE int32_t pa_amp_cos_env(int16_t a, int16_t c, int16_t g, uint8_t log2w) {
-  return pa_amp_cos(a, pa_mul_q15(c, g), log2w);
+/* The phase k * K mod 2^32 of a 16-bit index times a Q32 wave number, as pa_cos_hm's inputs. */
+PA_INLINE int16_t pa_cos_of_product(uint16_t k, uint32_t kk) {
+  uint32_t lo = pa_mulu16(k, (uint16_t)kk);
+  uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + (uint16_t)(k * (uint16_t)(kk >> 16)));
+  return pa_cos_hm(hi, (uint8_t)(lo >> 8));
+}
+/* The same for an 8-bit index. */
+PA_INLINE int16_t pa_cos_of_product8(uint8_t k, uint32_t kk) {
+  uint32_t lo = pa_mulu8x16(k, (uint16_t)kk);
+  uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + (uint16_t)pa_mulu8x16(k, (uint16_t)(kk >> 16)));
+  return pa_cos_hm(hi, (uint8_t)(lo >> 8));
 }
 
-/* |v| for |v| < 2^16. */
-PA_INLINE uint16_t pa_absu16(int32_t v) {
-  return (uint16_t)(v < 0 ? -v : v);
+/* |a - b| of two 16-bit values whose difference is below 2^16 in size. */
+PA_INLINE uint16_t pa_absdiff(int16_t a, int16_t b) {
+  return a >= b ? (uint16_t)((uint16_t)a - (uint16_t)b) : (uint16_t)((uint16_t)b - (uint16_t)a);
 }
 
-/* One function per form, so each saves only the registers it uses; fields are narrowed to
- * their real width before any multiply (an int32 x int32 product is a library call). */
+/* --- the forms ----------------------------------------------------------------------------- */
+/* The arithmetic of each form, on its fields narrowed to their width. */
 
-PA_NOINLINE int32_t pa_eval_dct1d(const pa_geom* g, int16_t a, uint16_t k) {
-  return pa_amp_cos(a, pa_cos_inl((uint32_t)k * g->k_dct1d), k ? 1u : 0u);
+PA_INLINE int32_t pa_eval_dct1d(const pa_geom* g, int16_t a, uint16_t k) {
+  return pa_amp_cos(a, pa_cos_of_product(k, g->k_dct1d), k ? 1u : 0u);
 }
 
-PA_NOINLINE int32_t pa_eval_dct2d(const pa_geom* g, int16_t a, uint8_t u, uint8_t v) {
-  int16_t cu = pa_cos_inl((uint32_t)(uint16_t)u * g->k_dct_x);
-  int16_t cv = pa_cos_inl((uint32_t)(uint16_t)v * g->k_dct_y);
-  return pa_amp_cos_env(a, cu, cv, (uint8_t)((u ? 1u : 0u) + (v ? 1u : 0u)));
+PA_INLINE int32_t pa_eval_dct2d(const pa_geom* g, int16_t a, uint8_t u, uint8_t v) {
+  int16_t cu = pa_cos_of_product8(u, g->k_dct_x);
+  int16_t cv = pa_cos_of_product8(v, g->k_dct_y);
+  return pa_amp_cos(a, pa_mul_q15(cu, cv), (uint8_t)((u ? 1u : 0u) + (v ? 1u : 0u)));
 }
 
-PA_NOINLINE int32_t pa_eval_gabor1d(const pa_geom* g, const pa_msg* t) {
-  uint16_t w = (uint16_t)t->f[PA_T_GABOR1D_W];
+/* 2^(24 - e): below it, hi16(ad) * mant can still give x < 4 (see pa_gauss_period). */
+static const uint32_t pa_period_limit[16] PA_ROM = {
+    1ul << 24, 1ul << 23, 1ul << 22, 1ul << 21, 1ul << 20, 1ul << 19, 1ul << 18, 1ul << 17,
+    1ul << 16, 1ul << 15, 1ul << 14, 1ul << 13, 1ul << 12, 1ul << 11, 1ul << 10, 1ul << 9};
+/* The multiplier that makes ad >> (13 - e) a multiply (see pa_gauss_period); 0: no multiply. */
+static const uint8_t pa_period_mul[16] PA_ROM = {8, 16, 32, 64, 128, 0, 2, 4,
+                                                 8, 16, 32, 64, 128, 0, 0, 0};
+
+#ifdef __AVR__
+#define PA_ROM_U8(p) pgm_read_byte(p)
+#else
+#define PA_ROM_U8(p) (*(p))
+#endif
+
+/*
+ * Gaussian of x = ad * M / 2^32 for a period-fraction distance ad (Q32) and the Gabor1D
+ * envelope M = mant * 2^(e - 6), 256 <= mant < 512, 0 <= e <= 15. A first test on the top half
+ * of ad drops far modules; the rest have ad < 2^(32-e), so ad' = floor(ad / 2^(13-e)) < 2^19
+ * keeps x to 2^-16 and ad' * mant fits 32 bits, with x_Q16 = ad' * mant / 2^9.
+ * ad' without a shift loop: e <= 4: (ad >> 8) * 2^(e+3) >> 8; e = 5: ad >> 8; 6 <= e <= 12:
+ * ad * 2^(e-5) >> 8 (below 2^27: no overflow); e = 13: ad; e = 14, 15: ad << (e - 13).
+ */
+PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint8_t m8, uint8_t e) {
+  uint32_t adp, p;
+  uint16_t adh = (uint16_t)(ad >> 16), idx;
+  uint8_t mul;
+  /* hi16(ad) * mant, mant = 256 + m8 */
+  if (((uint32_t)adh << 8) + pa_mulu8x16(m8, adh) >= PA_ROM_U32(&pa_period_limit[e])) return 0;
+  mul = PA_ROM_U8(&pa_period_mul[e]);
+  if (e <= 4u) {
+    adp = pa_mulu32x8_shr8(ad >> 8, mul);
+  } else if (e == 5u) {
+    adp = ad >> 8;
+  } else if (e <= 12u) {
+    adp = pa_mulu32x8_shr8(ad, mul);
+  } else if (e == 13u) {
+    adp = ad;
+  } else {
+    adp = ad << (uint8_t)(e - 13u);
+  }
+  /* adp * mant < 2^28; x_Q16 = that / 2^9: idx = p >> 18, frac = bits 17..10 */
+  p = (adp << 8) + pa_mulu8x16(m8, (uint16_t)adp) +
+      ((uint32_t)(uint16_t)((uint16_t)(uint8_t)(adp >> 16) * m8) << 16);
+  idx = (uint16_t)((uint16_t)(p >> 16) >> 2);
+  if (idx >= 512u) return 0;
+  return pa_gauss_at(idx, (uint8_t)((uint16_t)(p >> 8) >> 2));
+}
+
+PA_INLINE int32_t pa_eval_gabor1d(const pa_geom* g, int16_t a, uint16_t pp, uint16_t k, uint16_t w,
+                                  uint8_t phi) {
   int16_t env = 32767;
-  uint32_t phase;
+  uint16_t hi;
   if (w != 0u) {
     /* Distance to the atom as a fraction of the period in Q32: wrapping modulo 2^32 is the
      * periodic envelope of eq. 3. */
-    uint32_t d = g->p_frac - ((uint32_t)(uint16_t)t->f[PA_T_GABOR1D_P] << 16);
+    uint32_t d = g->p_frac - ((uint32_t)pp << 16);
     uint32_t ad = (d & 0x80000000u) ? (uint32_t)0u - d : d; /* <= 2^31 */
-    uint16_t mant = (uint16_t)(256u + (w & 0xFFu));
+    uint8_t m8 = (uint8_t)w;
     uint8_t ex = (uint8_t)(w >> 8);
-    int16_t e1 = pa_gauss_period(ad, mant, ex);
+    int16_t e1 = pa_gauss_period(ad, m8, ex);
     /* The other image is at least half a period away: x >= M / 2 >= 4 unless ex == 0. */
-    int16_t e2 = (ad && ex == 0u) ? pa_gauss_period((uint32_t)0u - ad, mant, 0) : 0;
+    int16_t e2 = (ad && ex == 0u) ? pa_gauss_period((uint32_t)0u - ad, m8, 0) : 0;
     int32_t e = (int32_t)e1 + e2;
     if (e == 0) return 0;
     env = (int16_t)(e > 32767 ? 32767 : e);
   }
-  phase = (pa_mulu16(g->n, (uint16_t)t->f[PA_T_GABOR1D_K]) << 19) +
-          ((uint32_t)(uint8_t)t->f[PA_T_GABOR1D_PHI] << 24);
-  return pa_amp_cos_env((int16_t)t->f[PA_T_GABOR1D_A], pa_cos_inl(phase), env, 0);
+  /* phase = (n k mod 2^13) 2^19 + phi 2^24: its top half only. */
+  hi = (uint16_t)((uint16_t)((uint16_t)(g->n * k) << 3) + (uint16_t)((uint16_t)phi << 8));
+  return pa_amp_cos(a, pa_mul_q15(pa_cos_hm(hi, 0), env), 0);
 }
 
-PA_NOINLINE int32_t pa_eval_gabor2d(const pa_geom* g, const pa_msg* t) {
-  uint8_t w = (uint8_t)t->f[PA_T_GABOR2D_W];
+/* Gaussian of a Gabor2D distance: x_Q16 = dist * mant * 2^sh with dist in half modules, i.e.
+ * P = dist * (mant 2^(sh-1)) in Q17: table index P >> 8, fraction P & 255, 0 from x >= 4. */
+PA_INLINE int16_t pa_gauss_half(uint16_t dist, uint16_t mh) {
+  uint32_t p = pa_mulu16(dist, mh);
+  if ((uint16_t)(p >> 16) >= 2u) return 0;
+  return pa_gauss_at((uint16_t)(p >> 8), (uint8_t)p);
+}
+
+PA_INLINE int32_t pa_eval_gabor2d(const pa_geom* g, int16_t a, uint8_t w, int8_t ky, uint16_t px,
+                                  uint16_t py, uint8_t kx, uint8_t phi) {
   int16_t env = 32767;
   uint8_t turns;
   if (w != 0u) {
-    uint8_t mant = (uint8_t)(32u + (w & 31u));
-    uint8_t sh = (uint8_t)((w >> 5) + 4u);
-    /* Distances in half modules (<= 1022) times the mantissa (< 64): below 2^16. */
-    uint16_t dx =
-        (uint16_t)(pa_absu16(2 * (int16_t)g->x - (int16_t)t->f[PA_T_GABOR2D_PX]) * (uint16_t)mant);
-    uint16_t dy =
-        (uint16_t)(pa_absu16(2 * (int16_t)g->y - (int16_t)t->f[PA_T_GABOR2D_PY]) * (uint16_t)mant);
-    int16_t gx = pa_gauss_shl(dx, sh);
+    /* mant * 2^(sh - 1), mant = 32 + (w & 31), sh = (w >> 5) + 4: below 2^16 */
+    uint16_t mh = (uint16_t)((uint16_t)(32u + (w & 31u)) << (uint8_t)((w >> 5) + 3u));
+    int16_t gx = pa_gauss_half(pa_absdiff((int16_t)g->x2, (int16_t)px), mh);
     int16_t gy;
     if (gx == 0) return 0;
-    gy = pa_gauss_shl(dy, sh);
+    gy = pa_gauss_half(pa_absdiff((int16_t)g->y2, (int16_t)py), mh);
     if (gy == 0) return 0;
     env = pa_mul_q15(gx, gy);
   }
   /* The phase has 8 bits (1/256 turn) and only they matter: byte arithmetic modulo 256. */
-  turns = (uint8_t)((uint8_t)((uint8_t)t->f[PA_T_GABOR2D_KX] * g->x) +
-                    (uint8_t)((uint8_t)(int8_t)t->f[PA_T_GABOR2D_KY] * g->y) +
-                    (uint8_t)((uint8_t)t->f[PA_T_GABOR2D_PHI] << 1));
-  return pa_amp_cos_env((int16_t)t->f[PA_T_GABOR2D_A], pa_cos_inl((uint32_t)turns << 24), env, 0);
+  turns = (uint8_t)((uint8_t)(kx * g->x) + (uint8_t)((uint8_t)ky * g->y) + (uint8_t)(phi << 1));
+  return pa_amp_cos(a, pa_mul_q15(pa_cos_turns(turns), env), 0);
 }
 
-PA_NOINLINE int32_t pa_eval_rbf(const pa_geom* g, const pa_msg* t) {
-  uint16_t w = (uint16_t)t->f[PA_T_RBF_W];
+/* Gaussian of x in Q20 (RBF: distance in 1/64 module times W); 0 for x >= 4. */
+PA_INLINE int16_t pa_gauss_q20(uint32_t x) {
+  uint16_t m = (uint16_t)(x >> 8); /* x < 2^22: index bits 21..13, fraction bits 12..5 */
+  if ((uint8_t)(x >> 24) || m >= 0x4000u) return 0;
+  return pa_gauss_at((uint16_t)(m >> 5), (uint8_t)((uint16_t)x >> 5));
+}
+
+PA_INLINE int32_t pa_eval_rbf(const pa_geom* g, int16_t a, uint16_t w, int16_t dx, int16_t dy) {
   int16_t env = 32767;
   if (w != 0u) {
     /* Distances in 1/64 module times W: x in Q20 (sigma = 16384 / W modules). */
-    uint32_t dx = pa_mulu16(pa_absu16(64 * (int32_t)g->x - t->f[PA_T_RBF_DX]), w);
-    uint32_t dy = pa_mulu16(pa_absu16(64 * (int32_t)g->y - t->f[PA_T_RBF_DY]), w);
-    int16_t gx = pa_gauss_q20(dx);
+    int16_t gx = pa_gauss_q20(pa_mulu16(pa_absdiff(g->x64, dx), w));
     int16_t gy;
     if (gx == 0) return 0;
-    gy = pa_gauss_q20(dy);
+    gy = pa_gauss_q20(pa_mulu16(pa_absdiff(g->y64, dy), w));
     if (gy == 0) return 0;
     env = pa_mul_q15(gx, gy);
   }
-  return pa_amp_cos((int16_t)t->f[PA_T_RBF_A], env, 0);
+  return pa_amp_cos(a, env, 0);
 }
 
-PA_NOINLINE int32_t pa_eval_wave(const pa_geom* g, const pa_msg* t) {
-  uint32_t phase = (uint32_t)g->n * (uint32_t)t->f[PA_T_WAVE_K];
-  int16_t s = pa_cos_inl(phase - 0x40000000u); /* sin = cos shifted by a quarter turn */
-  int16_t c = pa_cos_inl(phase);
+PA_INLINE int32_t pa_eval_wave(const pa_geom* g, uint32_t k, int16_t a, int16_t b) {
+  /* phase = n k mod 2^32, as its top half and the byte below */
+  uint32_t lo = pa_mulu16(g->n, (uint16_t)k);
+  uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + (uint16_t)(g->n * (uint16_t)(k >> 16)));
+  uint8_t mid = (uint8_t)(lo >> 8);
+  int16_t s = pa_cos_hm((uint16_t)(hi - 0x4000u), mid); /* sin = cos a quarter turn later */
+  int16_t c = pa_cos_hm(hi, mid);
   /* |a s + b c| <= 2^31 - 2^16: one sum, one rounding, one shift. */
-  int32_t p = pa_muls16((int16_t)t->f[PA_T_WAVE_A], s) + pa_muls16((int16_t)t->f[PA_T_WAVE_B], c);
+  int32_t p = pa_muls16(a, s) + pa_muls16(b, c);
   return PA_ASR(p + (int32_t)0x1000, 13);
 }
 
+/* Little-endian field bytes of a term frame. */
+#define PA_U16(d, i) ((uint16_t)((d)[i] | ((uint16_t)(d)[(i) + 1] << 8)))
+
+/* Little-endian field bytes of a term frame. */
+#define PA_U16(d, i) ((uint16_t)((d)[i] | ((uint16_t)(d)[(i) + 1] << 8)))
+
+/* One function per form, taking the frame's data bytes (bit positions from PA_FIELDS_T_* in
+ * protocol.h; tests/firmware checks them against pa_decode): each saves only the registers
+ * it uses, and pa_eval_data() reaches it by a tail jump. */
+PA_NOINLINE int32_t pa_evd_dct1d(const pa_geom* g, const uint8_t* d) {
+  if (d[4] | d[5] | d[6] | d[7]) return PA_EVAL_INVALID; /* reserved */
+  return pa_eval_dct1d(g, (int16_t)PA_U16(d, 0), PA_U16(d, 2));
+}
+PA_NOINLINE int32_t pa_evd_dct2d(const pa_geom* g, const uint8_t* d) {
+  if (d[4] | d[5] | d[6] | d[7]) return PA_EVAL_INVALID; /* reserved */
+  return pa_eval_dct2d(g, (int16_t)PA_U16(d, 0), d[2], d[3]);
+}
+/* A 0:16 P 16:16 K 32:12 W 44:12 PHI 56:8 */
+PA_NOINLINE int32_t pa_evd_gabor1d(const pa_geom* g, const uint8_t* d) {
+  return pa_eval_gabor1d(g, (int16_t)PA_U16(d, 0), PA_U16(d, 2), (uint16_t)(PA_U16(d, 4) & 0x0FFFu),
+                         (uint16_t)(PA_U16(d, 5) >> 4), d[7]);
+}
+/* A 0:16 W 16:8 KY 24:8 PX 32:9 PY 41:9 KX 50:7 PHI 57:7 */
+PA_NOINLINE int32_t pa_evd_gabor2d(const pa_geom* g, const uint8_t* d) {
+  return pa_eval_gabor2d(g, (int16_t)PA_U16(d, 0), d[2], (int8_t)d[3],
+                         (uint16_t)(PA_U16(d, 4) & 0x01FFu),
+                         (uint16_t)((PA_U16(d, 5) >> 1) & 0x01FFu),
+                         (uint8_t)((PA_U16(d, 6) >> 2) & 0x7Fu), (uint8_t)(d[7] >> 1));
+}
+/* A 0:16 W 16:16 DX 32:16 DY 48:16 */
+PA_NOINLINE int32_t pa_evd_rbf(const pa_geom* g, const uint8_t* d) {
+  return pa_eval_rbf(g, (int16_t)PA_U16(d, 0), PA_U16(d, 2), (int16_t)PA_U16(d, 4),
+                     (int16_t)PA_U16(d, 6));
+}
+/* K 0:32 A 32:16 B 48:16 */
+PA_NOINLINE int32_t pa_evd_wave(const pa_geom* g, const uint8_t* d) {
+  return pa_eval_wave(g, (uint32_t)PA_U16(d, 0) | ((uint32_t)PA_U16(d, 2) << 16),
+                      (int16_t)PA_U16(d, 4), (int16_t)PA_U16(d, 6));
+}
+
+int32_t pa_eval_data(const pa_geom* g, uint8_t form, const uint8_t* d) {
+  switch (form) {
+    case 1u:
+      return pa_evd_dct1d(g, d);
+    case 2u:
+      return pa_evd_dct2d(g, d);
+    case 3u:
+      return pa_evd_gabor1d(g, d);
+    case 4u:
+      return pa_evd_gabor2d(g, d);
+    case 5u:
+      return pa_evd_rbf(g, d);
+    case 6u:
+      return pa_evd_wave(g, d);
+    default:
+      return PA_EVAL_INVALID;
+  }
+}
+
+/* Forms 1..6 are the consecutive kinds T_DCT1D..T_WAVE (pa_eval_data's numbering). */
+typedef char pa_assert_form_order[(PA_K_T_WAVE - PA_K_T_DCT1D == 5) ? 1 : -1];
+
+/* A pa_msg term is evaluated as the frame that carries it: its fields packed into the data
+ * bytes (each taken modulo its width, as pa_encode does for fields in range), so the host's
+ * prediction and the module run the very same code. */
 int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
+  uint8_t d[8];
+  uint32_t v;
+  const int32_t* f = t->f;
+  uint8_t i;
+  for (i = 0; i < 8u; ++i) d[i] = 0;
   switch (t->kind) {
     case PA_K_T_DCT1D:
-      return pa_eval_dct1d(g, (int16_t)t->f[PA_T_DCT1D_A], (uint16_t)t->f[PA_T_DCT1D_T]);
     case PA_K_T_DCT2D:
-      return pa_eval_dct2d(g, (int16_t)t->f[PA_T_DCT2D_A], (uint8_t)t->f[PA_T_DCT2D_U],
-                           (uint8_t)t->f[PA_T_DCT2D_V]);
-    case PA_K_T_GABOR1D:
-      return pa_eval_gabor1d(g, t);
-    case PA_K_T_GABOR2D:
-      return pa_eval_gabor2d(g, t);
     case PA_K_T_RBF:
-      return pa_eval_rbf(g, t);
+      /* A 0:16, then 16-bit fields (DCT1D T; RBF W DX DY) or bytes (DCT2D U V) */
+      d[0] = (uint8_t)f[0];
+      d[1] = (uint8_t)((uint32_t)f[0] >> 8);
+      if (t->kind == PA_K_T_DCT2D) {
+        d[2] = (uint8_t)f[PA_T_DCT2D_U];
+        d[3] = (uint8_t)f[PA_T_DCT2D_V];
+      } else {
+        for (i = 1; i < (t->kind == PA_K_T_RBF ? 4u : 2u); ++i) {
+          d[2 * i] = (uint8_t)f[i];
+          d[2 * i + 1] = (uint8_t)((uint32_t)f[i] >> 8);
+        }
+      }
+      break;
+    case PA_K_T_GABOR1D:
+      d[0] = (uint8_t)f[PA_T_GABOR1D_A];
+      d[1] = (uint8_t)((uint32_t)f[PA_T_GABOR1D_A] >> 8);
+      d[2] = (uint8_t)f[PA_T_GABOR1D_P];
+      d[3] = (uint8_t)((uint32_t)f[PA_T_GABOR1D_P] >> 8);
+      v = ((uint32_t)f[PA_T_GABOR1D_K] & 0xFFFu) | (((uint32_t)f[PA_T_GABOR1D_W] & 0xFFFu) << 12);
+      d[4] = (uint8_t)v;
+      d[5] = (uint8_t)(v >> 8);
+      d[6] = (uint8_t)(v >> 16);
+      d[7] = (uint8_t)f[PA_T_GABOR1D_PHI];
+      break;
+    case PA_K_T_GABOR2D:
+      d[0] = (uint8_t)f[PA_T_GABOR2D_A];
+      d[1] = (uint8_t)((uint32_t)f[PA_T_GABOR2D_A] >> 8);
+      d[2] = (uint8_t)f[PA_T_GABOR2D_W];
+      d[3] = (uint8_t)f[PA_T_GABOR2D_KY];
+      v = ((uint32_t)f[PA_T_GABOR2D_PX] & 0x1FFu) | (((uint32_t)f[PA_T_GABOR2D_PY] & 0x1FFu) << 9) |
+          (((uint32_t)f[PA_T_GABOR2D_KX] & 0x7Fu) << 18) |
+          (((uint32_t)f[PA_T_GABOR2D_PHI] & 0x7Fu) << 25);
+      d[4] = (uint8_t)v;
+      d[5] = (uint8_t)(v >> 8);
+      d[6] = (uint8_t)(v >> 16);
+      d[7] = (uint8_t)(v >> 24);
+      break;
     case PA_K_T_WAVE:
-      return pa_eval_wave(g, t);
+      for (i = 0; i < 4u; ++i) d[i] = (uint8_t)((uint32_t)f[PA_T_WAVE_K] >> (8u * i));
+      d[4] = (uint8_t)f[PA_T_WAVE_A];
+      d[5] = (uint8_t)((uint32_t)f[PA_T_WAVE_A] >> 8);
+      d[6] = (uint8_t)f[PA_T_WAVE_B];
+      d[7] = (uint8_t)((uint32_t)f[PA_T_WAVE_B] >> 8);
+      break;
     default:
       return 0;
   }
+  return pa_eval_data(g, (uint8_t)(t->kind - PA_K_T_DCT1D + 1u), d);
 }

@@ -5,7 +5,10 @@ target_include_directories(pinarray_motor_model PUBLIC ${CMAKE_CURRENT_SOURCE_DI
 target_compile_options(pinarray_motor_model PRIVATE ${PINARRAY_C_WARNINGS})
 target_link_libraries(pinarray_motor_model PUBLIC m)
 
-add_executable(test_nano_logic test_module.cpp)
+add_executable(test_nano_logic test_module.cpp test_term_fast.cpp term_eval_ref.c)
+# term_tables.h (the tables' declarations) is private to firmware/src.
+target_include_directories(test_nano_logic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                   ${PROJECT_SOURCE_DIR}/firmware/src)
 target_link_libraries(test_nano_logic PRIVATE pinarray_nano_logic pinarray_motor_model
                                               nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_options(test_nano_logic PRIVATE ${PINARRAY_WARNINGS})

@@ -12,7 +12,7 @@
 #ifndef PINARRAY_TERM_EVAL_H
 #define PINARRAY_TERM_EVAL_H
 
-#include <stdint.h>            /* int32_t, uint32_t */
+#include <stdint.h>            /* int32_t, uint32_t, INT32_MIN */
 #include "pinarray/protocol.h" /* pa_msg, PA_K_T_* */
 
 #ifdef __cplusplus
@@ -29,6 +29,8 @@ typedef struct pa_geom {
   uint32_t k_dct_x;    /* (2x+1) / (4 cols) turns, Q32 */
   uint32_t k_dct_y;    /* (2y+1) / (4 rows) turns, Q32 */
   uint32_t p_frac;     /* n / N of the period, Q32: this module's Gabor1D position */
+  uint16_t x2, y2;     /* 2x, 2y: the coordinates in Gabor2D centre units (half modules) */
+  int16_t x64, y64;    /* 64x, 64y: the coordinates in RBF centre units (1/64 module) */
 } pa_geom;
 
 /* Returns 0, or -1 if x >= cols, y >= rows or a size is 0 or > 256 (g is then zeroed). */
@@ -36,6 +38,15 @@ int pa_geom_init(pa_geom* g, uint8_t x, uint8_t y, uint16_t cols, uint16_t rows)
 
 /* Contribution of a term (kind PA_K_T_*) at this module, in hu. Non-term kinds give 0. */
 int32_t pa_eval(const pa_geom* g, const pa_msg* term);
+
+/* No term value is this (every |contribution| < 2^20). */
+#define PA_EVAL_INVALID INT32_MIN
+/* The receive fast path: the same contribution straight from a term frame's 8 data bytes,
+ * form = identifier bits [5:0] (1 = DCT1D .. 6 = WAVE), without pa_decode. Returns
+ * PA_EVAL_INVALID where pa_decode would reject the frame's data (unknown form, reserved bits
+ * set); the caller then takes the general path, which rejects it. Otherwise equal to
+ * pa_eval(g, m) for m = pa_decode(frame) (tested over random frames). */
+int32_t pa_eval_data(const pa_geom* g, uint8_t form, const uint8_t* data);
 
 /* Fixed-point primitives, exposed for tests and benchmarks. */
 int16_t pa_cos_q15(uint32_t phase); /* cos(2 pi phase / 2^32), Q15 */

@@ -18,6 +18,9 @@ set(fw_sources
     ${PA_ROOT}/firmware/src/term_tables.c ${PA_ROOT}/firmware/src/module_core.c)
 
 add_executable(pinarray-nano.elf ${fw_sources})
+# The codec is off the hot path (terms are evaluated from the frame bytes, pa_eval_data):
+# optimized for size it is 6 kB smaller (pa_encode's per-field code at -O2 is 7 kB).
+set_source_files_properties(${PA_ROOT}/firmware/src/protocol.c PROPERTIES COMPILE_OPTIONS -Os)
 target_include_directories(pinarray-nano.elf PRIVATE . ../logic ${PA_ROOT}/firmware/include
                                                       ${PA_ROOT}/firmware/src)
 target_compile_definitions(pinarray-nano.elf PRIVATE PA_NANO_CPR=${PA_NANO_CPR}

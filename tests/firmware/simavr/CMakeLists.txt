@@ -26,27 +26,19 @@ add_test(NAME simavr.cycles_regression COMMAND nano_sim_test ${elf} cycles)
 # Every golden term vector through the real .elf: accumulator == the vector's value.
 add_test(NAME simavr.golden COMMAND nano_sim_golden ${elf}
          ${CMAKE_CURRENT_SOURCE_DIR}/../../golden/vectors.json)
-# 10,000 back-to-back frames at 1 Mbit/s, encoder at 50 rev/s x CPR. Goal met (0 overflows,
-# exact accumulator): real 16x16 plans (dct2d + mp), DCT1D, DCT2D.
+# 10,000 back-to-back frames at 1 Mbit/s, encoder at 50 rev/s x CPR: the goal (0 RX overflows,
+# accumulator == the host prediction exactly) for real 16x16 plans (dct2d + mp), every form
+# alone and the six in turn.
 set(plan ${CMAKE_CURRENT_SOURCE_DIR}/data/plan16x16.frames)
 add_test(NAME simavr.stream_plan16x16
          COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} ${plan})
-add_test(NAME simavr.stream_dct1d
-         COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} T_DCT1D)
-add_test(NAME simavr.stream_dct2d
-         COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} T_DCT2D)
-# Goal NOT met (the chip overflows): REGRESSION GUARDS at the measured count + 5 %; the
-# accumulator must still equal the host over every frame the chip stored (the ring loses none).
-foreach(g six:232 T_GABOR1D:1532 T_GABOR2D:895 T_RBF:1136 T_WAVE:75)
-  string(REPLACE ":" ";" g ${g})
-  list(GET g 0 mix)
-  list(GET g 1 most)
+foreach(mix six T_DCT1D T_DCT2D T_GABOR1D T_GABOR2D T_RBF T_WAVE)
   string(TOLOWER ${mix} name)
   string(REPLACE "t_" "" name ${name})
-  add_test(NAME simavr.stream_${name}_regression
-           COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} ${mix} ${most})
-  list(APPEND guards simavr.stream_${name}_regression)
+  add_test(NAME simavr.stream_${name}
+           COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} ${mix})
+  list(APPEND streams simavr.stream_${name})
 endforeach()
 set_tests_properties(simavr.boot simavr.control simavr.cycles_regression simavr.golden
-                     simavr.stream_plan16x16 simavr.stream_dct1d simavr.stream_dct2d ${guards}
+                     simavr.stream_plan16x16 ${streams}
                      PROPERTIES LABELS "firmware;simavr" TIMEOUT 120)

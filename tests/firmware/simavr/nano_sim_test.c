@@ -287,10 +287,10 @@ static int form_frames(pa_frame* out) {
 #define GOAL_TOTAL 1000u
 static const struct {
   const char* form;
-  unsigned eval, decode, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 257, 404, 1490},   {"T_DCT2D", 475, 387, 1697},
-                 {"T_GABOR1D", 786, 390, 2007}, {"T_GABOR2D", 610, 466, 1944},
-                 {"T_RBF", 546, 604, 2013},     {"T_WAVE", 464, 489, 1797}};
+  unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
+} measured[6] = {{"T_DCT1D", 227, 491, 1007},   {"T_DCT2D", 358, 490, 1150},
+                 {"T_GABOR1D", 548, 490, 1321}, {"T_GABOR2D", 467, 490, 1227},
+                 {"T_RBF", 382, 490, 1140},     {"T_WAVE", 339, 490, 1103}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -316,10 +316,10 @@ static void test_cycles(void) {
   int nf = form_frames(forms), i, rep;
   int fe, fd, fh;
   CHECK(boot(h, 1) == 0, "boot");
-  fe = h_track(h, "pa_eval");
-  fd = h_track(h, "pa_decode");
+  fe = h_track(h, "pa_eval_data");
+  fd = h_track(h, "__vector_1"); /* the INT0 drain of the MCP2515 into the ring */
   fh = h_track(h, "pa_core_handle");
-  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "decode", "handle", "INT->acc");
+  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "drain", "handle", "INT->acc");
   for (i = 0; i < nf; ++i) {
     uint64_t tot_min = (uint64_t)-1, emax = 0, dmax = 0, hmax = 0;
     pa_msg m;
@@ -352,7 +352,7 @@ static void test_cycles(void) {
     CHECK(tot_min != (uint64_t)-1, "%s: no clean sample", measured[i].form);
     guard(measured[i].form, "eval", (unsigned)emax, measured[i].eval, GOAL_EVAL);
     guard(measured[i].form, "INT->acc", (unsigned)tot_min, measured[i].total, GOAL_TOTAL);
-    guard(measured[i].form, "decode", (unsigned)dmax, measured[i].decode, 0);
+    guard(measured[i].form, "drain", (unsigned)dmax, measured[i].drain, 0);
   }
 }
 
