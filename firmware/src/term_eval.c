@@ -302,10 +302,10 @@ PA_INLINE int32_t pa_eval_dct2d(const pa_geom* g, int16_t a, uint8_t u, uint8_t 
   return pa_amp_cos(a, pa_mul_q15(cu, cv), (uint8_t)((u ? 1u : 0u) + (v ? 1u : 0u)));
 }
 
-/* 2^(24 - e): below it, hi16(ad) * mant can still give x < 4 (see pa_gauss_period). */
-static const uint32_t pa_period_limit[16] PA_ROM = {
-    1ul << 24, 1ul << 23, 1ul << 22, 1ul << 21, 1ul << 20, 1ul << 19, 1ul << 18, 1ul << 17,
-    1ul << 16, 1ul << 15, 1ul << 14, 1ul << 13, 1ul << 12, 1ul << 11, 1ul << 10, 1ul << 9};
+/* 2^(16 - e) for 1 <= e <= 15: hi16(ad) * mant / 256 below it can still give x < 4 (see
+ * pa_gauss_period); for e = 0 every distance can. */
+static const uint16_t pa_period_limit[16] PA_ROM = {
+    0, 1u << 15, 1u << 14, 1u << 13, 4096, 2048, 1024, 512, 256, 128, 64, 32, 16, 8, 4, 2};
 /* The multiplier that makes ad >> (13 - e) a multiply (see pa_gauss_period); 0: no multiply. */
 static const uint8_t pa_period_mul[16] PA_ROM = {8, 16, 32, 64, 128, 0, 2, 4,
                                                  8, 16, 32, 64, 128, 0, 0, 0};
@@ -328,8 +328,12 @@ PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint8_t m8, uint8_t e) {
   uint32_t adp, p;
   uint16_t adh = (uint16_t)(ad >> 16), idx;
   uint8_t mul;
-  /* hi16(ad) * mant, mant = 256 + m8 */
-  if (((uint32_t)adh << 8) + pa_mulu8x16(m8, adh) >= PA_ROM_U32(&pa_period_limit[e])) return 0;
+  /* hi16(ad) * mant < 2^(24 - e), mant = 256 + m8; hi16(ad) <= 2^15 so the product is below
+   * 2^24 (always true for e = 0) and its top 16 bits, adh + adh * m8 / 256, decide. */
+  if (e != 0u && (uint16_t)(adh + (uint16_t)(pa_mulu8x16(m8, adh) >> 8)) >=
+                     (uint16_t)PA_ROM_I16((const int16_t*)&pa_period_limit[e])) {
+    return 0;
+  }
   mul = PA_ROM_U8(&pa_period_mul[e]);
   if (e <= 4u) {
     adp = pa_mulu32x8_shr8(ad >> 8, mul);
@@ -350,23 +354,35 @@ PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint8_t m8, uint8_t e) {
   return pa_gauss_at(idx, (uint8_t)((uint16_t)(p >> 8) >> 2));
 }
 
+/* The envelope's other image, only for the widest envelopes (e = 0): out of line, so the
+ * common case does not pay for the registers of a second inlined copy. */
+PA_NOINLINE int16_t pa_gauss_period_image(uint32_t ad, uint8_t m8) {
+  return pa_gauss_period((uint32_t)0u - ad, m8, 0);
+}
+
+/* The periodic envelope of eq. 3 at this module, Q15 (w != 0). Out of line, apart from the
+ * carrier: each half then needs few registers (inlined together they spill to the stack). */
+PA_NOINLINE int16_t pa_gabor1d_env(uint32_t p_frac, uint16_t pp, uint16_t w) {
+  /* Distance to the atom as a fraction of the period in Q32: wrapping modulo 2^32 is the
+   * periodic envelope of eq. 3. */
+  uint32_t d = p_frac - ((uint32_t)pp << 16);
+  uint32_t ad = (d & 0x80000000u) ? (uint32_t)0u - d : d; /* <= 2^31 */
+  uint8_t m8 = (uint8_t)w;
+  uint8_t ex = (uint8_t)(w >> 8);
+  int16_t e1 = pa_gauss_period(ad, m8, ex);
+  /* The other image is at least half a period away: x >= M / 2 >= 4 unless ex == 0. */
+  int16_t e2 = (ad && ex == 0u) ? pa_gauss_period_image(ad, m8) : 0;
+  int32_t e = (int32_t)e1 + e2;
+  return (int16_t)(e > 32767 ? 32767 : e);
+}
+
 PA_INLINE int32_t pa_eval_gabor1d(const pa_geom* g, int16_t a, uint16_t pp, uint16_t k, uint16_t w,
                                   uint8_t phi) {
   int16_t env = 32767;
   uint16_t hi;
   if (w != 0u) {
-    /* Distance to the atom as a fraction of the period in Q32: wrapping modulo 2^32 is the
-     * periodic envelope of eq. 3. */
-    uint32_t d = g->p_frac - ((uint32_t)pp << 16);
-    uint32_t ad = (d & 0x80000000u) ? (uint32_t)0u - d : d; /* <= 2^31 */
-    uint8_t m8 = (uint8_t)w;
-    uint8_t ex = (uint8_t)(w >> 8);
-    int16_t e1 = pa_gauss_period(ad, m8, ex);
-    /* The other image is at least half a period away: x >= M / 2 >= 4 unless ex == 0. */
-    int16_t e2 = (ad && ex == 0u) ? pa_gauss_period((uint32_t)0u - ad, m8, 0) : 0;
-    int32_t e = (int32_t)e1 + e2;
-    if (e == 0) return 0;
-    env = (int16_t)(e > 32767 ? 32767 : e);
+    env = pa_gabor1d_env(g->p_frac, pp, w);
+    if (env == 0) return 0;
   }
   /* phase = (n k mod 2^13) 2^19 + phi 2^24: its top half only. */
   hi = (uint16_t)((uint16_t)((uint16_t)(g->n * k) << 3) + (uint16_t)((uint16_t)phi << 8));
@@ -374,7 +390,11 @@ PA_INLINE int32_t pa_eval_gabor1d(const pa_geom* g, int16_t a, uint16_t pp, uint
 }
 
 /* Gaussian of a Gabor2D distance: x_Q16 = dist * mant * 2^sh with dist in half modules, i.e.
- * P = dist * (mant 2^(sh-1)) in Q17: table index P >> 8, fraction P & 255, 0 from x >= 4. */
+ * P = dist * (mant 2^(sh-1)) in Q17: table index P >> 8, fraction P & 255, 0 from x >= 4.
+ * Out of line: twice per term. */
+/* 2^(sh - 1) = 2^((w >> 5) + 3): a multiply instead of a shift loop. */
+static const uint16_t pa_pow2_3[8] PA_ROM = {8, 16, 32, 64, 128, 256, 512, 1024};
+
 PA_INLINE int16_t pa_gauss_half(uint16_t dist, uint16_t mh) {
   uint32_t p = pa_mulu16(dist, mh);
   if ((uint16_t)(p >> 16) >= 2u) return 0;
@@ -387,7 +407,8 @@ PA_INLINE int32_t pa_eval_gabor2d(const pa_geom* g, int16_t a, uint8_t w, int8_t
   uint8_t turns;
   if (w != 0u) {
     /* mant * 2^(sh - 1), mant = 32 + (w & 31), sh = (w >> 5) + 4: below 2^16 */
-    uint16_t mh = (uint16_t)((uint16_t)(32u + (w & 31u)) << (uint8_t)((w >> 5) + 3u));
+    uint16_t mh = (uint16_t)pa_mulu8x16((uint8_t)(32u + (w & 31u)),
+                                        (uint16_t)PA_ROM_I16((const int16_t*)&pa_pow2_3[w >> 5]));
     int16_t gx = pa_gauss_half(pa_absdiff((int16_t)g->x2, (int16_t)px), mh);
     int16_t gy;
     if (gx == 0) return 0;
