@@ -189,6 +189,19 @@ pa_core_handle_msg(pa_core* c, const pa_frame* fr) {
   return pa_core_apply(c, &m);
 }
 
+/* A term's value into the accumulator (the term case of pa_core_apply). Out of line: a leaf
+ * that needs no saved registers, where inlined its 32-bit temporaries would. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static uint8_t
+pa_core_add(pa_core* c, int32_t v, uint8_t replace) {
+  if (replace) c->acc = 0;
+  c->acc = pa_sat_acc(c->acc, v);
+  ++c->frames;
+  return pa_show(c);
+}
+
 uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
   /* Terms are the bulk of the traffic on a busy bus: evaluated straight from the frame's bytes
    * (pa_eval_data: no pa_decode, no pa_msg) and added, without the addressing checks and the
@@ -196,13 +209,9 @@ uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
    * fast path does not take (wrong length, unknown form, reserved bits) goes the general way
    * and is rejected there. */
   if ((fr->id >> 7) == PA_FC_TERM && fr->dlc == 8u) {
-    int32_t v = pa_eval_data(&c->geom, (uint8_t)(fr->id & 0x3Fu), fr->data);
-    if (v != PA_EVAL_INVALID) {
-      if ((uint8_t)fr->id & PA_TERM_REPLACE) c->acc = 0;
-      c->acc = pa_sat_acc(c->acc, v);
-      ++c->frames;
-      return pa_show(c);
-    }
+    uint8_t low = (uint8_t)fr->id; /* kept over the call instead of fr */
+    int32_t v = pa_eval_data(&c->geom, (uint8_t)(low & 0x3Fu), fr->data);
+    if (v != PA_EVAL_INVALID) return pa_core_add(c, v, (uint8_t)(low & PA_TERM_REPLACE));
   }
   return pa_core_handle_msg(c, fr);
 }

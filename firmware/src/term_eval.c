@@ -193,10 +193,37 @@ PA_INLINE void pa_rom_pair(const int16_t* p, uint16_t* a, uint16_t* b) {
 }
 #endif
 
+#if defined(__AVR__)
+/* floor(p / 2^k), k = 11, 12, 13: the top three bytes (a move), k - 8 single-bit steps of 24
+ * bits, the sign into the top byte; 15-21 cycles where avr-gcc's 32-bit shifts take ~40. */
+#define PA_ASR_STEP "asr %C0\n\tror %B0\n\tror %A0\n\t"
+#define PA_ASR_FN(k, steps)                                          \
+  PA_INLINE int32_t pa_asr##k(int32_t p) {                           \
+    int32_t r;                                                       \
+    __asm__("mov %A0, %B1\n\tmov %B0, %C1\n\tmov %C0, %D1\n\t" steps \
+            "mov %D0, %C0\n\tlsl %D0\n\tsbc %D0, %D0"                \
+            : "=&r"(r)                                               \
+            : "r"(p));                                               \
+    return r;                                                        \
+  }
+PA_ASR_FN(11, PA_ASR_STEP PA_ASR_STEP PA_ASR_STEP)
+PA_ASR_FN(12, PA_ASR_STEP PA_ASR_STEP PA_ASR_STEP PA_ASR_STEP)
+PA_ASR_FN(13, PA_ASR_STEP PA_ASR_STEP PA_ASR_STEP PA_ASR_STEP PA_ASR_STEP)
+#define PA_ASR(p, k) pa_asr##k(p)
+/* (int16_t)(p >> 15) for |p| < 2^30: one 32-bit left step, then the top half. */
+PA_INLINE int16_t pa_hi15(int32_t p) {
+  __asm__("lsl %B0\n\trol %C0\n\trol %D0" : "+r"(p));
+  return (int16_t)((uint32_t)p >> 16);
+}
+#else
 /* floor(p / 2^k) for constant 8 < k < 16, from the 16-bit halves of p. */
 #define PA_ASR(p, k)                                                                      \
   ((int32_t)((uint32_t)(int32_t)(int16_t)(uint16_t)((uint32_t)(p) >> 16) << (16 - (k))) + \
    (int32_t)((uint16_t)(uint32_t)(p) >> (k)))
+PA_INLINE int16_t pa_hi15(int32_t p) {
+  return (int16_t)((uint16_t)((uint16_t)(p >> 16) << 1) | (uint16_t)((uint16_t)p >> 15));
+}
+#endif
 
 /* Table value at idx + frac / 256, linearly interpolated. Both tables fall monotonically by
  * less than 256 per step (tested), so the step times the fraction is an 8 x 8 multiply. */
@@ -254,8 +281,7 @@ int16_t pa_gauss_q15(uint32_t x) {
 
 /* Q15 product, rounded. */
 PA_INLINE int16_t pa_mul_q15(int16_t a, int16_t b) {
-  int32_t p = pa_muls16(a, b) + (int32_t)0x4000;
-  return (int16_t)((uint16_t)((uint16_t)(p >> 16) << 1) | (uint16_t)((uint16_t)p >> 15));
+  return pa_hi15(pa_muls16(a, b) + (int32_t)0x4000);
 }
 
 /* a (units of 4 hu) * c (Q15) * w, w = 2^log2w in 1..4: result in hu, rounded. */

@@ -7,19 +7,20 @@
  * path (every 16 ms): snapshot (pa_module_sync), PID and the rest in pa_module_tick(), then
  * drive the motor and send what it asked for.
  */
-#include <avr/interrupt.h> /* ISR, sei, cli */
-#include <avr/io.h>        /* ports, EICRA, EIMSK */
-#include <avr/boot.h>      /* boot_signature_byte_get: the chip's lot/wafer/position bytes */
-#include "board.h"         /* pins */
-#include "can_setup.h"     /* pa_can_timing_for, pa_can_filters_for */
-#include "config.h"        /* pa_nano_cfg, pa_cfg_* */
-#include "eeprom_store.h"  /* pa_ee_* */
-#include "encoder.h"       /* pa_enc_* */
-#include "mcp2515.h"       /* pa_mcp_* */
-#include "module.h"        /* pa_module, pa_module_* */
-#include "motor.h"         /* pa_motor_* */
-#include "spi.h"           /* pa_spi_init */
-#include "tick.h"          /* pa_tick_* */
+#include <avr/interrupt.h>        /* ISR, sei, cli */
+#include <avr/io.h>               /* ports, EICRA, EIMSK */
+#include <avr/boot.h>             /* boot_signature_byte_get: the chip's lot/wafer/position bytes */
+#include "board.h"                /* pins */
+#include "can_setup.h"            /* pa_can_timing_for, pa_can_filters_for */
+#include "config.h"               /* pa_nano_cfg, pa_cfg_* */
+#include "eeprom_store.h"         /* pa_ee_* */
+#include "encoder.h"              /* pa_enc_* */
+#include "mcp2515.h"              /* pa_mcp_* */
+#include "module.h"               /* pa_module, pa_module_* */
+#include "motor.h"                /* pa_motor_* */
+#include "pinarray/module_core.h" /* pa_core_handle */
+#include "spi.h"                  /* pa_spi_init */
+#include "tick.h"                 /* pa_tick_* */
 
 pa_module g_mod;
 
@@ -41,7 +42,7 @@ static void rx_frames(void) {
   uint8_t n;
   const pa_frame* fr;
   for (n = 0; n < PA_RX_BATCH && (fr = pa_mcp_rx_peek()) != 0; ++n) {
-    (void)pa_module_rx(&g_mod, fr);
+    g_mod.pending |= pa_core_handle(&g_mod.core, fr); /* pa_module_rx(), without its call */
     pa_mcp_rx_pop();
     PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
   }

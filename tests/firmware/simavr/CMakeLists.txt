@@ -28,11 +28,12 @@ add_test(NAME simavr.golden COMMAND nano_sim_golden ${elf}
          ${CMAKE_CURRENT_SOURCE_DIR}/../../golden/vectors.json)
 # 10,000 back-to-back frames at 1 Mbit/s, encoder at 50 rev/s x CPR: the goal (0 RX overflows,
 # accumulator == the host prediction exactly) for real 16x16 plans (dct2d + mp), every form
-# alone and the six in turn.
+# alone, the six in turn, and random terms of every form with every field random ("random":
+# the AVR build's arithmetic against the host's over the parameter space).
 set(plan ${CMAKE_CURRENT_SOURCE_DIR}/data/plan16x16.frames)
 add_test(NAME simavr.stream_plan16x16
          COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} ${plan})
-foreach(mix six T_DCT1D T_DCT2D T_GABOR1D T_GABOR2D T_RBF T_WAVE)
+foreach(mix six random T_DCT1D T_DCT2D T_GABOR1D T_GABOR2D T_RBF T_WAVE)
   string(TOLOWER ${mix} name)
   string(REPLACE "t_" "" name ${name})
   add_test(NAME simavr.stream_${name}

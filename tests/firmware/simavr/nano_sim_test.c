@@ -288,9 +288,9 @@ static int form_frames(pa_frame* out) {
 static const struct {
   const char* form;
   unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 227, 491, 1007},   {"T_DCT2D", 358, 490, 1150},
-                 {"T_GABOR1D", 494, 490, 1265}, {"T_GABOR2D", 431, 490, 1202},
-                 {"T_RBF", 382, 490, 1161},     {"T_WAVE", 339, 490, 1140}};
+} measured[6] = {{"T_DCT1D", 211, 491, 960},    {"T_DCT2D", 330, 490, 1088},
+                 {"T_GABOR1D", 480, 490, 1270}, {"T_GABOR2D", 422, 490, 1186},
+                 {"T_RBF", 362, 490, 1148},     {"T_WAVE", 330, 490, 1120}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -468,6 +468,38 @@ static int stream_frames(const char* mix, pa_frame* out, int n) {
     }
     return n;
   }
+  if (!strcmp(mix, "random")) {
+    /* Every form with every field random over its range (amplitudes small, so the sum stays
+     * far from saturation): the AVR build's multiply/shift code against the host's plain C
+     * over the whole parameter space, not one parameter set per form. */
+    uint32_t r = 12345u;
+    for (i = 0; i < n; ++i) {
+      pa_msg m;
+      uint8_t b[8];
+      int k;
+      memset(&m, 0, sizeof m);
+      for (k = 0; k < 8; ++k) {
+        r = r * 1103515245u + 12345u;
+        b[k] = (uint8_t)(r >> 23);
+      }
+      m.kind = (uint8_t)(PA_K_T_DCT1D + (r >> 9) % 6u);
+      /* Fields from the random bytes through the decoder (reserved bits cleared first). */
+      {
+        pa_frame f;
+        f.id = PA_ID(PA_FC_TERM, (uint8_t)(m.kind - PA_K_T_DCT1D + 1u));
+        f.dlc = 8;
+        memcpy(f.data, b, 8);
+        if (m.kind == PA_K_T_DCT1D || m.kind == PA_K_T_DCT2D)
+          f.data[4] = f.data[5] = f.data[6] = f.data[7] = 0;
+        if (pa_decode(&f, &m) != PA_OK) return -1;
+        /* replace = 0: the final sum then covers every frame */
+      }
+      m.f[amp_field(m.kind)] %= 2000;
+      if (m.kind == PA_K_T_WAVE) m.f[PA_T_WAVE_B] %= 2000;
+      out[i] = enc(&m);
+    }
+    return n;
+  }
   if (strcmp(mix, "six") != 0) {
     for (i = 0; i < nf; ++i) {
       pa_msg m;
@@ -619,10 +651,11 @@ static void test_profile(void) {
 int main(int argc, char** argv) {
   const char* what;
   if (argc < 3) {
-    fprintf(stderr,
-            "usage: %s <firmware.elf> boot|control|cycles|profile|golden <vectors.json>|\n"
-            "       stream [n] [rev/s] [cpr] [six|T_<form>|<frames file>] [overflow guard]\n",
-            argv[0]);
+    fprintf(
+        stderr,
+        "usage: %s <firmware.elf> boot|control|cycles|profile|\n"
+        "       stream [n] [rev/s] [cpr] [six|random|T_<form>|<frames file>] [overflow guard]\n",
+        argv[0]);
     return 2;
   }
   g_elf = argv[1];
