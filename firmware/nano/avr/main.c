@@ -42,7 +42,10 @@ static void rx_frames(void) {
   uint8_t n;
   const pa_frame* fr;
   for (n = 0; n < PA_RX_BATCH && (fr = pa_mcp_rx_peek()) != 0; ++n) {
-    g_mod.pending |= pa_core_handle(&g_mod.core, fr); /* pa_module_rx(), without its call */
+    uint8_t act = pa_core_handle(&g_mod.core, fr); /* pa_module_rx(), without its call */
+    g_mod.pending |= act;
+    /* E-stop: brake now, not at the next 16 ms tick (which keeps braking from then on). */
+    if ((act & PA_ACT_MOTOR) && (g_mod.core.flags & PA_FLAG_ESTOP)) pa_motor_set(0, 1);
     pa_mcp_rx_pop();
     PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
   }

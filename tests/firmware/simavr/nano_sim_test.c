@@ -219,7 +219,14 @@ static void test_control(void) {
   /* E-stop: both bridge inputs high at once. */
   memset(&f, 0, sizeof f);
   f.id = PA_ID(PA_FC_ESTOP, 0);
-  h_send(h, &f, 5);
+  {
+    uint64_t t0 = h->avr->cycle;
+    CHECK(h_send(h, &f, 5) == 0, "e-stop not handled");
+    h_duty(h, &brake);
+    /* braked as the frame is handled (INT -> ring -> core), not at the next 16 ms tick */
+    printf("e-stop: brake %d within %.0f us of the frame\n", brake, (h->avr->cycle - t0) / 16.0);
+    CHECK(brake, "e-stop brakes at once, not at the next tick");
+  }
   h_run_ms(h, 20);
   h_duty(h, &brake);
   CHECK(brake, "e-stop brakes");
@@ -288,9 +295,9 @@ static int form_frames(pa_frame* out) {
 static const struct {
   const char* form;
   unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 211, 491, 960},    {"T_DCT2D", 330, 490, 1088},
-                 {"T_GABOR1D", 480, 490, 1270}, {"T_GABOR2D", 422, 490, 1186},
-                 {"T_RBF", 362, 490, 1148},     {"T_WAVE", 330, 490, 1120}};
+} measured[6] = {{"T_DCT1D", 211, 491, 988},    {"T_DCT2D", 330, 490, 1086},
+                 {"T_GABOR1D", 480, 490, 1236}, {"T_GABOR2D", 422, 490, 1175},
+                 {"T_RBF", 362, 490, 1112},     {"T_WAVE", 330, 490, 1127}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
