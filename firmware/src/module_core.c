@@ -208,7 +208,7 @@ uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
    * kind switch of pa_core_apply(); same effect as decoding and its term case. Anything the
    * fast path does not take (wrong length, unknown form, reserved bits) goes the general way
    * and is rejected there. */
-  if ((fr->id >> 7) == PA_FC_TERM && fr->dlc == 8u) {
+  if ((uint16_t)(fr->id & 0xFF80u) == ((uint16_t)PA_FC_TERM << 7) && fr->dlc == 8u) {
     uint8_t low = (uint8_t)fr->id; /* kept over the call instead of fr */
     int32_t v = pa_eval_data(&c->geom, (uint8_t)(low & 0x3Fu), fr->data);
     if (v != PA_EVAL_INVALID) return pa_core_add(c, v, (uint8_t)(low & PA_TERM_REPLACE));

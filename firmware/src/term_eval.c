@@ -141,6 +141,19 @@ PA_INLINE uint32_t pa_mulu8x16(uint8_t a, uint16_t b) {
       : "r"(a), "r"(b));
   return r;
 }
+/* a * b mod 2^16, 8 x 16 bits: two MULs (the high byte of the second is not needed). */
+PA_INLINE uint16_t pa_mulu8x16_lo(uint8_t a, uint16_t b) {
+  uint16_t r;
+  __asm__(
+      "mul %1, %A2\n\t"
+      "movw %A0, r0\n\t"
+      "mul %1, %B2\n\t"
+      "add %B0, r0\n\t"
+      "clr __zero_reg__"
+      : "=&r"(r)
+      : "r"(a), "r"(b));
+  return r;
+}
 /* floor(x * m / 256) for x * m < 2^32 (x >> k as a multiply by 2^(8-k), no shift loop). */
 PA_INLINE uint32_t pa_mulu32x8_shr8(uint32_t x, uint8_t m) {
   uint32_t r;
@@ -183,6 +196,9 @@ PA_INLINE int32_t pa_muls16(int16_t a, int16_t b) {
 }
 PA_INLINE uint32_t pa_mulu8x16(uint8_t a, uint16_t b) {
   return (uint32_t)a * (uint32_t)b;
+}
+PA_INLINE uint16_t pa_mulu8x16_lo(uint8_t a, uint16_t b) {
+  return (uint16_t)((unsigned)a * b);
 }
 PA_INLINE uint32_t pa_mulu32x8_shr8(uint32_t x, uint8_t m) {
   return (uint32_t)(((uint64_t)x * m) >> 8);
@@ -306,7 +322,7 @@ PA_INLINE int16_t pa_cos_of_product(uint16_t k, uint32_t kk) {
 /* The same for an 8-bit index. */
 PA_INLINE int16_t pa_cos_of_product8(uint8_t k, uint32_t kk) {
   uint32_t lo = pa_mulu8x16(k, (uint16_t)kk);
-  uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + (uint16_t)pa_mulu8x16(k, (uint16_t)(kk >> 16)));
+  uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + pa_mulu8x16_lo(k, (uint16_t)(kk >> 16)));
   return pa_cos_hm(hi, (uint8_t)(lo >> 8));
 }
 
@@ -473,8 +489,17 @@ PA_INLINE int32_t pa_eval_wave(const pa_geom* g, uint32_t k, int16_t a, int16_t 
   uint32_t lo = pa_mulu16(g->n, (uint16_t)k);
   uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + (uint16_t)(g->n * (uint16_t)(k >> 16)));
   uint8_t mid = (uint8_t)(lo >> 8);
-  int16_t s = pa_cos_hm((uint16_t)(hi - 0x4000u), mid); /* sin = cos a quarter turn later */
-  int16_t c = pa_cos_hm(hi, mid);
+  /* sin = cos a quarter turn earlier: the same table position, mirrored the other way, so
+   * the index is worked out once (the same values as two pa_cos_hm calls). */
+  uint8_t quad = (uint8_t)((uint8_t)(hi >> 8) >> 6);
+  uint16_t idx = (uint16_t)((hi & 0x3FFFu) >> 5);
+  uint8_t frac = (uint8_t)(((uint8_t)hi << 3) | (uint8_t)(mid >> 5));
+  uint16_t direct = pa_interp(pa_cos_table, idx, frac);
+  uint16_t mirror = frac ? pa_interp(pa_cos_table, (uint16_t)(511u - idx), (uint8_t)(0u - frac))
+                         : (uint16_t)PA_ROM_I16(&pa_cos_table[512u - idx]);
+  uint16_t cv = (quad & 1u) ? mirror : direct, sv = (quad & 1u) ? direct : mirror;
+  int16_t c = (quad == 1u || quad == 2u) ? (int16_t)(-(int16_t)cv) : (int16_t)cv;
+  int16_t s = (quad >= 2u) ? (int16_t)(-(int16_t)sv) : (int16_t)sv;
   /* |a s + b c| <= 2^31 - 2^16: one sum, one rounding, one shift. */
   int32_t p = pa_muls16(a, s) + pa_muls16(b, c);
   return PA_ASR(p + (int32_t)0x1000, 13);

@@ -36,14 +36,16 @@ typedef struct pa_core {
   uint8_t feedback_period; /* x 10 ms, 0 = only on request */
   int32_t acc;             /* accumulated shape at this module, hu */
   int32_t shown;           /* what the display follows, hu */
-  uint16_t level;          /* height of a zero accumulator, hu (default half stroke) */
+  /* frames handled (decoded and meant for this module); here, so that everything a term
+   * touches is within 64 bytes of the start (one AVR pointer with displacements). */
+  uint32_t frames;
+  uint16_t level; /* height of a zero accumulator, hu (default half stroke) */
   uint16_t lim_min, lim_max;
   uint16_t timeout_ms;  /* command timeout, 0 = none */
   uint16_t kp, ki, kd;  /* Q8.8 */
   uint16_t host_seq;    /* last host heartbeat sequence */
   uint8_t rejects;      /* saturating count of frames that did not decode */
   uint8_t rx_overflows; /* set by the driver */
-  uint32_t frames;      /* frames handled (decoded and meant for this module) */
 } pa_core;
 
 /* Defaults: node as given, 1x1 array at (0, 0), level half stroke, full limits, no timeout. */

@@ -46,8 +46,8 @@ static void rx_frames(void) {
     g_mod.pending |= act;
     /* E-stop: brake now, not at the next 16 ms tick (which keeps braking from then on). */
     if ((act & PA_ACT_MOTOR) && (g_mod.core.flags & PA_FLAG_ESTOP)) pa_motor_set(0, 1);
-    pa_mcp_rx_pop();
     PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
+    pa_mcp_rx_pop();
   }
 }
 

@@ -61,20 +61,26 @@ static inline __attribute__((always_inline)) void spi_wait(void) {
   while (!(SPSR & _BV(SPIF))) {
   }
 }
-/* Unrolled SPI steps: the next byte starts the moment the last one is in (SPIF, then SPDR). */
-#define SPI_KEEP(dst) \
-  do {                \
-    uint8_t v_;       \
-    spi_wait();       \
-    v_ = SPDR;        \
-    SPDR = 0;         \
-    (dst) = v_;       \
+/* Unrolled SPI steps: the next byte starts the moment the last one is in (SPIF, then SPDR).
+ * The poll loop tests SPIF every 4 cycles; the byte takes 16 after the SPDR write, and the
+ * store of the previous byte (2 cycles) put the polls at 3, 7, 11, 15, 19: one nop moves them
+ * to 4 .. 16, so the byte is seen at 16, not 19 (3 cycles x 11 bytes per frame). Still a
+ * poll: a chip whose SPIF comes a cycle later only costs one more turn of the loop. */
+#define SPI_KEEP(dst)                     \
+  do {                                    \
+    uint8_t v_;                           \
+    spi_wait();                           \
+    v_ = SPDR;                            \
+    SPDR = 0;                             \
+    (dst) = v_;                           \
+    __asm__ volatile("nop" ::: "memory"); \
   } while (0)
-#define SPI_SKIP() \
-  do {             \
-    spi_wait();    \
-    SPDR = 0;      \
-  } while (0)
+#define SPI_SKIP()                                      \
+  do {                                                  \
+    spi_wait();                                         \
+    SPDR = 0;                                           \
+    __asm__ volatile("nop\n\tnop\n\tnop" ::: "memory"); \
+  } while (0) /* polls at 4 .. 16, as in SPI_KEEP */
 
 /* READ RX BUFFER from SIDH (0x90 RXB0, 0x94 RXB1): SIDH, SIDL, EID8, EID0, DLC, D0..D7. All
  * eight data bytes are read whatever the DLC: fixed straight-line code, and 8 is what every
