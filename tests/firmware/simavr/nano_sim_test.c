@@ -295,9 +295,9 @@ static int form_frames(pa_frame* out) {
 static const struct {
   const char* form;
   unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 211, 457, 905},    {"T_DCT2D", 318, 456, 1013},
-                 {"T_GABOR1D", 480, 456, 1172}, {"T_GABOR2D", 422, 456, 1119},
-                 {"T_RBF", 362, 456, 1056},     {"T_WAVE", 289, 456, 998}};
+} measured[6] = {{"T_DCT1D", 211, 457, 900},    {"T_DCT2D", 318, 456, 1007},
+                 {"T_GABOR1D", 480, 456, 1174}, {"T_GABOR2D", 422, 456, 1114},
+                 {"T_RBF", 362, 456, 1049},     {"T_WAVE", 289, 456, 981}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -331,7 +331,7 @@ static void test_cycles(void) {
     uint64_t tot_min = (uint64_t)-1, emax = 0, dmax = 0, hmax = 0;
     pa_msg m;
     pa_decode(&forms[i], &m);
-    for (rep = 0; rep < 24; ++rep) {
+    for (rep = 0; rep < 64; ++rep) {
       int d0 = h->ndone, k;
       uint64_t t_int, tot;
       for (k = 0; k < h->nfn; ++k) {
@@ -351,7 +351,7 @@ static void test_cycles(void) {
       if (h->fn[fe].max > emax) emax = h->fn[fe].max;
       if (h->fn[fd].max > dmax) dmax = h->fn[fd].max;
       if (h->fn[fh].max > hmax) hmax = h->fn[fh].max;
-      h_run_ms(h, 0.3 + 0.0173 * rep); /* shift against the main loop and the 16 ms timer */
+      h_run_ms(h, 0.3 + 0.0037 * rep); /* shift against the main loop and the 16 ms timer */
     }
     printf("%-10s %8llu %8llu %8llu %8llu\n", pa_kind_name(m.kind), (unsigned long long)emax,
            (unsigned long long)dmax, (unsigned long long)hmax, (unsigned long long)tot_min);
