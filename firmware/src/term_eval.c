@@ -320,11 +320,35 @@ PA_INLINE int16_t pa_cos_of_product(uint16_t k, uint32_t kk) {
   return pa_cos_hm(hi, (uint8_t)(lo >> 8));
 }
 /* The same for an 8-bit index. */
+#if defined(__AVR__) && defined(__AVR_HAVE_MUL__)
+PA_INLINE int16_t pa_cos_of_product8(uint8_t k, uint32_t kk) {
+  /* bytes 1..3 of k * kk mod 2^32 in one pass: four MULs, no byte 0 kept */
+  uint16_t hi;
+  uint8_t mid, z;
+  __asm__(
+      "mul %3, %A4\n\t"
+      "mov %1, r1\n\t"
+      "mul %3, %C4\n\t"
+      "movw %A0, r0\n\t"
+      "mul %3, %B4\n\t"
+      "clr %2\n\t"
+      "add %1, r0\n\t"
+      "adc %A0, r1\n\t"
+      "adc %B0, %2\n\t"
+      "mul %3, %D4\n\t"
+      "add %B0, r0\n\t"
+      "clr __zero_reg__"
+      : "=&r"(hi), "=&r"(mid), "=&r"(z)
+      : "r"(k), "r"(kk));
+  return pa_cos_hm(hi, mid);
+}
+#else
 PA_INLINE int16_t pa_cos_of_product8(uint8_t k, uint32_t kk) {
   uint32_t lo = pa_mulu8x16(k, (uint16_t)kk);
   uint16_t hi = (uint16_t)((uint16_t)(lo >> 16) + pa_mulu8x16_lo(k, (uint16_t)(kk >> 16)));
   return pa_cos_hm(hi, (uint8_t)(lo >> 8));
 }
+#endif
 
 /* |a - b| of two 16-bit values whose difference is below 2^16 in size. */
 PA_INLINE uint16_t pa_absdiff(int16_t a, int16_t b) {
@@ -546,13 +570,12 @@ PA_NOINLINE int32_t pa_evd_wave(const pa_geom* g, const uint8_t* d) {
 }
 
 int32_t pa_eval_data(const pa_geom* g, uint8_t form, const uint8_t* d) {
+  /* DCT2D and Gabor1D first: the planners' dct2d and mp plans are made of them. */
+  if (form == 2u) return pa_evd_dct2d(g, d);
+  if (form == 3u) return pa_evd_gabor1d(g, d);
   switch (form) {
     case 1u:
       return pa_evd_dct1d(g, d);
-    case 2u:
-      return pa_evd_dct2d(g, d);
-    case 3u:
-      return pa_evd_gabor1d(g, d);
     case 4u:
       return pa_evd_gabor2d(g, d);
     case 5u:

@@ -295,9 +295,9 @@ static int form_frames(pa_frame* out) {
 static const struct {
   const char* form;
   unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 211, 457, 900},    {"T_DCT2D", 318, 456, 1007},
-                 {"T_GABOR1D", 480, 456, 1174}, {"T_GABOR2D", 422, 456, 1114},
-                 {"T_RBF", 362, 456, 1049},     {"T_WAVE", 289, 456, 981}};
+} measured[6] = {{"T_DCT1D", 214, 457, 901},    {"T_DCT2D", 288, 456, 975},
+                 {"T_GABOR1D", 482, 456, 1174}, {"T_GABOR2D", 422, 456, 1114},
+                 {"T_RBF", 366, 456, 1056},     {"T_WAVE", 292, 456, 984}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
