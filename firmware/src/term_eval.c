@@ -271,14 +271,10 @@ PA_INLINE int16_t pa_cos_hm(uint16_t hi, uint8_t mid) {
   return (quad == 1u || quad == 2u) ? (int16_t)(-(int16_t)v) : (int16_t)v;
 }
 
-/* cos(2 pi turns / 256): the phase has no bits below the quadrant's 6th, so no interpolation. */
+/* cos(2 pi turns / 256): the phase has no bits below the quadrant's 6th, so no interpolation;
+ * pa_cos_turns_table holds the quarter table's entries mirrored and signed (gen_tables.py). */
 PA_INLINE int16_t pa_cos_turns(uint8_t turns) {
-  uint8_t quad = (uint8_t)(turns >> 6);
-  uint16_t idx = (uint16_t)((uint16_t)(turns & 63u) << 3);
-  uint16_t v;
-  if (quad & 1u) idx = (uint16_t)(512u - idx);
-  v = (uint16_t)PA_ROM_I16(&pa_cos_table[idx]);
-  return (quad == 1u || quad == 2u) ? (int16_t)(-(int16_t)v) : (int16_t)v;
+  return PA_ROM_I16(&pa_cos_turns_table[turns]);
 }
 
 /* exp(-x^2) in Q15 at x = (idx + frac / 256) / 128, idx < 512. */
@@ -458,11 +454,10 @@ PA_INLINE int32_t pa_eval_gabor1d(const pa_geom* g, int16_t a, uint16_t pp, uint
 /* Gaussian of a Gabor2D distance: x_Q16 = dist * mant * 2^sh with dist in half modules, i.e.
  * P = dist * (mant 2^(sh-1)) in Q17: table index P >> 8, fraction P & 255, 0 from x >= 4.
  * Out of line: twice per term. */
-/* 2^(sh - 1) = 2^((w >> 5) + 3): a multiply instead of a shift loop. */
-static const uint16_t pa_pow2_3[8] PA_ROM = {8, 16, 32, 64, 128, 256, 512, 1024};
-
 PA_INLINE int16_t pa_gauss_half(uint16_t dist, uint16_t mh) {
-  uint32_t p = pa_mulu16(dist, mh);
+  /* dist < 512: one 8 x 16 product and the ninth bit as an add */
+  uint32_t p = pa_mulu8x16((uint8_t)dist, mh);
+  if (dist & 0x100u) p += (uint32_t)mh << 8;
   if ((uint16_t)(p >> 16) >= 2u) return 0;
   return pa_gauss_at((uint16_t)(p >> 8), (uint8_t)p);
 }
@@ -472,9 +467,8 @@ PA_INLINE int32_t pa_eval_gabor2d(const pa_geom* g, int16_t a, uint8_t w, int8_t
   int16_t env = 32767;
   uint8_t turns;
   if (w != 0u) {
-    /* mant * 2^(sh - 1), mant = 32 + (w & 31), sh = (w >> 5) + 4: below 2^16 */
-    uint16_t mh = (uint16_t)pa_mulu8x16((uint8_t)(32u + (w & 31u)),
-                                        (uint16_t)PA_ROM_I16((const int16_t*)&pa_pow2_3[w >> 5]));
+    /* mant * 2^(sh - 1), mant = 32 + (w & 31), sh = (w >> 5) + 4: below 2^16 (a table) */
+    uint16_t mh = (uint16_t)PA_ROM_I16((const int16_t*)&pa_gabor2d_scale_table[w]);
     int16_t gx = pa_gauss_half(pa_absdiff((int16_t)g->x2, (int16_t)px), mh);
     int16_t gy;
     if (gx == 0) return 0;

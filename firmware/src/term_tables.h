@@ -2,7 +2,7 @@
 #ifndef PINARRAY_TERM_TABLES_H
 #define PINARRAY_TERM_TABLES_H
 
-#include <stdint.h> /* int16_t */
+#include <stdint.h> /* int16_t, uint16_t */
 
 #ifdef __AVR__
 #include <avr/pgmspace.h> /* PROGMEM, pgm_read_word */
@@ -20,5 +20,7 @@
 
 extern const int16_t pa_cos_table[(1 << PA_COS_BITS) + 1] PA_ROM;
 extern const int16_t pa_gauss_table[(1 << PA_GAUSS_BITS) + 1] PA_ROM;
+extern const int16_t pa_cos_turns_table[256] PA_ROM;
+extern const uint16_t pa_gabor2d_scale_table[256] PA_ROM;
 
 #endif /* PINARRAY_TERM_TABLES_H */

@@ -62,6 +62,15 @@ TEST(TermFast, TablesStepByLessThan256SoInterpolationIs8x8) {
   }
 }
 
+TEST(TermFast, TurnsTableIsTheReferenceCosineAtEveryEighthBitPhase) {
+  for (uint32_t t = 0; t < 256; ++t) EXPECT_EQ(pa_cos_turns_table[t], pa_ref_cos_q15(t << 24)) << t;
+}
+
+TEST(TermFast, Gabor2dScaleTableIsMantissaTimesPowerOfTwo) {
+  for (unsigned w = 0; w < 256; ++w)
+    EXPECT_EQ(pa_gabor2d_scale_table[w], (32u + (w & 31u)) << ((w >> 5) + 3u)) << w;
+}
+
 TEST(TermFast, PrimitivesEqualTheReferenceEverywhere) {
   // cos reads the phase's top 19 bits: all of them, with varying bits below.
   for (uint32_t top = 0; top < (1u << 19); ++top) {

@@ -296,7 +296,7 @@ static const struct {
   const char* form;
   unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
 } measured[6] = {{"T_DCT1D", 214, 457, 901},    {"T_DCT2D", 288, 456, 975},
-                 {"T_GABOR1D", 482, 456, 1174}, {"T_GABOR2D", 422, 456, 1114},
+                 {"T_GABOR1D", 482, 456, 1174}, {"T_GABOR2D", 373, 456, 1067},
                  {"T_RBF", 366, 456, 1056},     {"T_WAVE", 292, 456, 984}};
 
 /* goal 0: no goal of its own, only the regression guard. */
