@@ -174,19 +174,44 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
   return act;
 }
 
-uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
+/* Everything but the term fast path: out of line, so the fast path needs no stack frame for
+ * the pa_msg. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static uint8_t
+pa_core_handle_msg(pa_core* c, const pa_frame* fr) {
   pa_msg m;
   if (pa_decode(fr, &m) != PA_OK) {
     if (c->rejects < 255u) ++c->rejects;
     return 0;
   }
-  /* Terms are the bulk of the traffic on a busy bus: straight to the accumulator, without the
-   * addressing checks and the kind switch of pa_core_apply() (same effect as its term case). */
-  if (pa_kind_is_term(m.kind)) {
-    if (m.replace) c->acc = 0;
-    c->acc = pa_sat_acc(c->acc, pa_eval(&c->geom, &m));
-    ++c->frames;
-    return pa_show(c);
-  }
   return pa_core_apply(c, &m);
+}
+
+/* A term's value into the accumulator (the term case of pa_core_apply). Out of line: a leaf
+ * that needs no saved registers, where inlined its 32-bit temporaries would. */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static uint8_t
+pa_core_add(pa_core* c, int32_t v, uint8_t replace) {
+  if (replace) c->acc = 0;
+  c->acc = pa_sat_acc(c->acc, v);
+  ++c->frames;
+  return pa_show(c);
+}
+
+uint8_t pa_core_handle(pa_core* c, const pa_frame* fr) {
+  /* Terms are the bulk of the traffic on a busy bus: evaluated straight from the frame's bytes
+   * (pa_eval_data: no pa_decode, no pa_msg) and added, without the addressing checks and the
+   * kind switch of pa_core_apply(); same effect as decoding and its term case. Anything the
+   * fast path does not take (wrong length, unknown form, reserved bits) goes the general way
+   * and is rejected there. */
+  if ((uint16_t)(fr->id & 0xFF80u) == ((uint16_t)PA_FC_TERM << 7) && fr->dlc == 8u) {
+    uint8_t low = (uint8_t)fr->id; /* kept over the call instead of fr */
+    int32_t v = pa_eval_data(&c->geom, (uint8_t)(low & 0x3Fu), fr->data);
+    if (v != PA_EVAL_INVALID) return pa_core_add(c, v, (uint8_t)(low & PA_TERM_REPLACE));
+  }
+  return pa_core_handle_msg(c, fr);
 }

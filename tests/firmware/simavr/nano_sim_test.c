@@ -219,7 +219,14 @@ static void test_control(void) {
   /* E-stop: both bridge inputs high at once. */
   memset(&f, 0, sizeof f);
   f.id = PA_ID(PA_FC_ESTOP, 0);
-  h_send(h, &f, 5);
+  {
+    uint64_t t0 = h->avr->cycle;
+    CHECK(h_send(h, &f, 5) == 0, "e-stop not handled");
+    h_duty(h, &brake);
+    /* braked as the frame is handled (INT -> ring -> core), not at the next 16 ms tick */
+    printf("e-stop: brake %d within %.0f us of the frame\n", brake, (h->avr->cycle - t0) / 16.0);
+    CHECK(brake, "e-stop brakes at once, not at the next tick");
+  }
   h_run_ms(h, 20);
   h_duty(h, &brake);
   CHECK(brake, "e-stop brakes");
@@ -278,8 +285,8 @@ static int form_frames(pa_frame* out) {
 /* --- cycles per form -------------------------------------------------------------------- */
 /*
  * Issue 5's goals: evaluation <= 400 cycles and RX interrupt -> accumulator <= 1000 cycles for
- * every form. Not met by the shared decode/evaluation as of this commit (docs/bench/firmware.md
- * says which are); the check below asserts the goal where it is met, and elsewhere a
+ * every form. Not all met as of this commit (docs/bench/firmware.md says which are); the check
+ * below asserts the goal where it is met, and elsewhere a
  * REGRESSION GUARD: the numbers measured at this commit + 5 %, so a slowdown fails CI while
  * the goal stays visibly open. Lower the table when the code gets faster.
  */
@@ -287,10 +294,10 @@ static int form_frames(pa_frame* out) {
 #define GOAL_TOTAL 1000u
 static const struct {
   const char* form;
-  unsigned eval, decode, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 257, 404, 1490},   {"T_DCT2D", 475, 387, 1697},
-                 {"T_GABOR1D", 786, 390, 2007}, {"T_GABOR2D", 610, 466, 1944},
-                 {"T_RBF", 546, 604, 2013},     {"T_WAVE", 464, 489, 1797}};
+  unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
+} measured[6] = {{"T_DCT1D", 214, 457, 901},    {"T_DCT2D", 288, 456, 975},
+                 {"T_GABOR1D", 482, 456, 1174}, {"T_GABOR2D", 373, 456, 1067},
+                 {"T_RBF", 366, 456, 1056},     {"T_WAVE", 292, 456, 984}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -316,15 +323,15 @@ static void test_cycles(void) {
   int nf = form_frames(forms), i, rep;
   int fe, fd, fh;
   CHECK(boot(h, 1) == 0, "boot");
-  fe = h_track(h, "pa_eval");
-  fd = h_track(h, "pa_decode");
+  fe = h_track(h, "pa_eval_data");
+  fd = h_track(h, "__vector_1"); /* the INT0 drain of the MCP2515 into the ring */
   fh = h_track(h, "pa_core_handle");
-  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "decode", "handle", "INT->acc");
+  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "drain", "handle", "INT->acc");
   for (i = 0; i < nf; ++i) {
     uint64_t tot_min = (uint64_t)-1, emax = 0, dmax = 0, hmax = 0;
     pa_msg m;
     pa_decode(&forms[i], &m);
-    for (rep = 0; rep < 5; ++rep) {
+    for (rep = 0; rep < 64; ++rep) {
       int d0 = h->ndone, k;
       uint64_t t_int, tot;
       for (k = 0; k < h->nfn; ++k) {
@@ -344,7 +351,7 @@ static void test_cycles(void) {
       if (h->fn[fe].max > emax) emax = h->fn[fe].max;
       if (h->fn[fd].max > dmax) dmax = h->fn[fd].max;
       if (h->fn[fh].max > hmax) hmax = h->fn[fh].max;
-      h_run_ms(h, 0.3 + 0.01 * rep); /* shift against the 16 ms timer */
+      h_run_ms(h, 0.3 + 0.0037 * rep); /* shift against the main loop and the 16 ms timer */
     }
     printf("%-10s %8llu %8llu %8llu %8llu\n", pa_kind_name(m.kind), (unsigned long long)emax,
            (unsigned long long)dmax, (unsigned long long)hmax, (unsigned long long)tot_min);
@@ -352,7 +359,7 @@ static void test_cycles(void) {
     CHECK(tot_min != (uint64_t)-1, "%s: no clean sample", measured[i].form);
     guard(measured[i].form, "eval", (unsigned)emax, measured[i].eval, GOAL_EVAL);
     guard(measured[i].form, "INT->acc", (unsigned)tot_min, measured[i].total, GOAL_TOTAL);
-    guard(measured[i].form, "decode", (unsigned)dmax, measured[i].decode, 0);
+    guard(measured[i].form, "drain", (unsigned)dmax, measured[i].drain, 0);
   }
 }
 
@@ -465,6 +472,38 @@ static int stream_frames(const char* mix, pa_frame* out, int n) {
     for (i = 0; i < n; ++i) {
       int k = i % (nfile + 1);
       out[i] = k == 0 ? control(1, 0, 0) : file[k - 1]; /* CLEAR to all, then the plan */
+    }
+    return n;
+  }
+  if (!strcmp(mix, "random")) {
+    /* Every form with every field random over its range (amplitudes small, so the sum stays
+     * far from saturation): the AVR build's multiply/shift code against the host's plain C
+     * over the whole parameter space, not one parameter set per form. */
+    uint32_t r = 12345u;
+    for (i = 0; i < n; ++i) {
+      pa_msg m;
+      uint8_t b[8];
+      int k;
+      memset(&m, 0, sizeof m);
+      for (k = 0; k < 8; ++k) {
+        r = r * 1103515245u + 12345u;
+        b[k] = (uint8_t)(r >> 23);
+      }
+      m.kind = (uint8_t)(PA_K_T_DCT1D + (r >> 9) % 6u);
+      /* Fields from the random bytes through the decoder (reserved bits cleared first). */
+      {
+        pa_frame f;
+        f.id = PA_ID(PA_FC_TERM, (uint8_t)(m.kind - PA_K_T_DCT1D + 1u));
+        f.dlc = 8;
+        memcpy(f.data, b, 8);
+        if (m.kind == PA_K_T_DCT1D || m.kind == PA_K_T_DCT2D)
+          f.data[4] = f.data[5] = f.data[6] = f.data[7] = 0;
+        if (pa_decode(&f, &m) != PA_OK) return -1;
+        /* replace = 0: the final sum then covers every frame */
+      }
+      m.f[amp_field(m.kind)] %= 2000;
+      if (m.kind == PA_K_T_WAVE) m.f[PA_T_WAVE_B] %= 2000;
+      out[i] = enc(&m);
     }
     return n;
   }
@@ -619,10 +658,11 @@ static void test_profile(void) {
 int main(int argc, char** argv) {
   const char* what;
   if (argc < 3) {
-    fprintf(stderr,
-            "usage: %s <firmware.elf> boot|control|cycles|profile|golden <vectors.json>|\n"
-            "       stream [n] [rev/s] [cpr] [six|T_<form>|<frames file>] [overflow guard]\n",
-            argv[0]);
+    fprintf(
+        stderr,
+        "usage: %s <firmware.elf> boot|control|cycles|profile|\n"
+        "       stream [n] [rev/s] [cpr] [six|random|T_<form>|<frames file>] [overflow guard]\n",
+        argv[0]);
     return 2;
   }
   g_elf = argv[1];
