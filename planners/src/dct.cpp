@@ -1,13 +1,13 @@
 // DCT planners (paper eq. 1 and its separable 2-D extension) and the FFTW transform behind them.
 #include "pinarray/planners/dct.hpp"
 
-#include <algorithm>  // std::stable_sort
+#include <algorithm>  // std::stable_sort, std::copy
 #include <cmath>      // std::cos
 #include <mutex>      // std::mutex
 #include <numeric>    // std::iota
 #include <vector>     // std::vector
 
-#include <fftw3.h>  // fftw_plan_r2r_1d, FFTW_REDFT10
+#include <fftw3.h>  // fftw_plan_r2r_1d, FFTW_REDFT10, fftw_plan_dft_r2c_2d
 
 #include "internal.hpp"  // plan_dct, QuantRun
 
@@ -20,33 +20,111 @@ std::mutex& fftw_planner_mutex() {  // FFTW's planner is not thread safe; execut
 }
 }  // namespace
 
+// The 1-D transform is FFTW's REDFT10. The 2-D one goes through a real 2-D FFT (Makhoul 1980):
+// FFTW's 2-D REDFT10 is ~3.5x slower than its 2-D r2c on this machine, and the reordering plus
+// one twiddle pass cost less than that difference.
+//   v[n1, n2] = x[p1(n1), p2(n2)], p(n) = 2n for n < ceil(N/2), p(N-1-n) = 2n+1 (evens, then odds
+//   reversed); V = DFT2(v); with W_N = exp(-i pi / 2N) and V[k1, -k2] = conj(V[-k1, k2]):
+//   y[k1, k2] = 2 Re(W1^k1 (W2^k2 V[k1, k2] + W2^-k2 V[k1, -k2])),
+//   y[k1, N2 - k2] = -2 Im(W1^k1 (W2^k2 V[k1, k2] - W2^-k2 V[k1, -k2])).
 struct Dct::Impl {
-  int n = 0;
-  double* in = nullptr;
-  double* out = nullptr;
+  int rows = 0, cols = 0, n = 0;
+  bool two_d = false;
+  double* in = nullptr;               // 1-D: REDFT10 input; 2-D: the reordered v
+  double* out = nullptr;              // 1-D only
+  fftw_complex* spec = nullptr;       // 2-D: V, rows x (cols / 2 + 1)
+  std::vector<int> src_row, src_col;  // v[n1, n2] = x[src_row[n1], src_col[n2]]
+  std::vector<double> w1r, w1i, w2r, w2i;
   fftw_plan plan = nullptr;
 };
 
+static void twiddles(int N, int count, std::vector<double>& re, std::vector<double>& im) {
+  re.resize(static_cast<size_t>(count));
+  im.resize(static_cast<size_t>(count));
+  for (int k = 0; k < count; ++k) {
+    re[static_cast<size_t>(k)] = std::cos(kPi * k / (2.0 * N));
+    im[static_cast<size_t>(k)] = -std::sin(kPi * k / (2.0 * N));
+  }
+}
+
+static std::vector<int> makhoul_order(int N) {
+  std::vector<int> src(static_cast<size_t>(N));
+  for (int n = 0; 2 * n < N; ++n) src[static_cast<size_t>(n)] = 2 * n;
+  for (int n = 0; 2 * n + 1 < N; ++n) src[static_cast<size_t>(N - 1 - n)] = 2 * n + 1;
+  return src;
+}
+
 Dct::Dct(int rows, int cols, bool two_d, bool measure) : impl_(new Impl) {
   std::lock_guard<std::mutex> lock(fftw_planner_mutex());
-  impl_->n = rows * cols;
-  impl_->in = fftw_alloc_real(static_cast<size_t>(impl_->n));
-  impl_->out = fftw_alloc_real(static_cast<size_t>(impl_->n));
+  Impl& I = *impl_;
+  I.rows = rows;
+  I.cols = cols;
+  I.n = rows * cols;
+  I.two_d = two_d;
   const unsigned flags = measure ? FFTW_MEASURE : FFTW_ESTIMATE;
-  impl_->plan =
-      two_d ? fftw_plan_r2r_2d(rows, cols, impl_->in, impl_->out, FFTW_REDFT10, FFTW_REDFT10, flags)
-            : fftw_plan_r2r_1d(impl_->n, impl_->in, impl_->out, FFTW_REDFT10, flags);
+  I.in = fftw_alloc_real(static_cast<size_t>(I.n));
+  if (two_d) {
+    I.spec = fftw_alloc_complex(static_cast<size_t>(rows * (cols / 2 + 1)));
+    I.plan = fftw_plan_dft_r2c_2d(rows, cols, I.in, I.spec, flags);
+    I.src_row = makhoul_order(rows);
+    I.src_col = makhoul_order(cols);
+    twiddles(rows, rows, I.w1r, I.w1i);
+    twiddles(cols, cols / 2 + 1, I.w2r, I.w2i);
+  } else {
+    I.out = fftw_alloc_real(static_cast<size_t>(I.n));
+    I.plan = fftw_plan_r2r_1d(I.n, I.in, I.out, FFTW_REDFT10, flags);
+  }
 }
 
 Dct::~Dct() {
   std::lock_guard<std::mutex> lock(fftw_planner_mutex());
   fftw_destroy_plan(impl_->plan);
   fftw_free(impl_->in);
-  fftw_free(impl_->out);
+  if (impl_->out) fftw_free(impl_->out);
+  if (impl_->spec) fftw_free(impl_->spec);
 }
 
 void Dct::forward(const double* in, double* out) const {
-  fftw_execute_r2r(impl_->plan, const_cast<double*>(in), out);  // new-array execute: no copy
+  const Impl& I = *impl_;
+  if (!I.two_d) {
+    // Copies through the plan's own (aligned) buffers: the caller's arrays may be aligned
+    // differently from what the plan was made for.
+    std::copy(in, in + I.n, I.in);
+    fftw_execute(I.plan);
+    std::copy(I.out, I.out + I.n, out);
+    return;
+  }
+  const int R = I.rows, C = I.cols, nc = C / 2 + 1;
+  for (int n1 = 0; n1 < R; ++n1) {
+    const double* src = in + static_cast<size_t>(I.src_row[static_cast<size_t>(n1)]) * C;
+    double* dst = I.in + static_cast<size_t>(n1) * C;
+    for (int n2 = 0; n2 < C; ++n2) dst[n2] = src[I.src_col[static_cast<size_t>(n2)]];
+  }
+  fftw_execute(I.plan);
+  const int half = (C - 1) / 2;  // k2 in [1, half] pairs with C - k2 != k2
+  for (int k1 = 0; k1 < R; ++k1) {
+    const fftw_complex* A = I.spec + static_cast<size_t>(k1) * nc;
+    const fftw_complex* B = I.spec + static_cast<size_t>((R - k1) % R) * nc;  // conj: V[k1, -k2]
+    const double ar = I.w1r[static_cast<size_t>(k1)], ai = I.w1i[static_cast<size_t>(k1)];
+    double* y = out + static_cast<size_t>(k1) * C;
+    y[0] = 2.0 * (ar * (A[0][0] + B[0][0]) - ai * (A[0][1] - B[0][1]));
+    for (int k2 = 1; k2 <= half; ++k2) {
+      const double cr = I.w2r[static_cast<size_t>(k2)], ci = I.w2i[static_cast<size_t>(k2)];
+      const double pr = cr * A[k2][0] - ci * A[k2][1], pi = cr * A[k2][1] + ci * A[k2][0];
+      // Q = conj(W2^k2) conj(B) = conj(W2^k2 B)
+      const double qr = cr * B[k2][0] - ci * B[k2][1], qi = -(cr * B[k2][1] + ci * B[k2][0]);
+      const double sr = pr + qr, si = pi + qi, dr = pr - qr, di = pi - qi;
+      y[k2] = 2.0 * (ar * sr - ai * si);
+      y[C - k2] = -2.0 * (ar * di + ai * dr);
+    }
+    if (C % 2 == 0 && C > 1) {
+      const int k2 = C / 2;
+      const double cr = I.w2r[static_cast<size_t>(k2)], ci = I.w2i[static_cast<size_t>(k2)];
+      const double pr = cr * A[k2][0] - ci * A[k2][1], pi = cr * A[k2][1] + ci * A[k2][0];
+      const double qr = cr * B[k2][0] - ci * B[k2][1], qi = -(cr * B[k2][1] + ci * B[k2][0]);
+      y[k2] = 2.0 * (ar * (pr + qr) - ai * (pi + qi));
+    }
+  }
 }
 
 namespace detail {

@@ -9,6 +9,7 @@
 #include <thread>  // std::thread
 
 #include "pinarray/module_core.h"          // pa_core, pa_core_handle
+#include "pinarray/planners/dct.hpp"       // Dct
 #include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, ...
 #include "pinarray/planners/plan_io.hpp"   // PlanService, to_lcm
 #include "pinarray/planners/planner.hpp"   // plan, messages_to
@@ -193,6 +194,35 @@ TEST(Codes, EnvelopeAndWidthCodesRoundTrip) {
   EXPECT_EQ(pp::gabor1d_w(pp::kInf, 16), 0);
   EXPECT_EQ(pp::amp_raw(0.5), 8192);
   EXPECT_EQ(pp::amp_raw(5.0), 32767);
+}
+
+// --- The DCT-II transforms against their definition -------------------------------------------
+
+TEST(Dct, TwoDMatchesTheDirectSumAtEvenOddAndFlatSizes) {
+  std::mt19937 g(5);
+  for (auto sz : {std::pair<int, int>{4, 4}, {5, 7}, {8, 3}, {1, 6}, {6, 1}, {2, 2}, {16, 12}}) {
+    const int R = sz.first, C = sz.second;
+    Eigen::VectorXd x(R * C), y(R * C), y1(R * C);
+    for (int i = 0; i < R * C; ++i) x(i) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    pp::Dct(R, C, true).forward(x.data(), y.data());
+    pp::Dct(R, C, false).forward(x.data(), y1.data());
+    for (int v = 0; v < R; ++v)
+      for (int u = 0; u < C; ++u) {
+        double ref = 0;
+        for (int yy = 0; yy < R; ++yy)
+          for (int xx = 0; xx < C; ++xx)
+            ref += 4.0 * x(yy * C + xx) * std::cos(pp::kPi * u * (2 * xx + 1) / (2.0 * C)) *
+                   std::cos(pp::kPi * v * (2 * yy + 1) / (2.0 * R));
+        EXPECT_NEAR(y(v * C + u), ref, 1e-10 * R * C)
+            << R << "x" << C << " (" << u << "," << v << ")";
+      }
+    for (int t = 0; t < R * C; ++t) {
+      double ref = 0;
+      for (int n = 0; n < R * C; ++n)
+        ref += 2.0 * x(n) * std::cos(pp::kPi * t * (2 * n + 1) / (2.0 * R * C));
+      EXPECT_NEAR(y1(t), ref, 1e-10 * R * C);
+    }
+  }
 }
 
 // --- The traveling wave ----------------------------------------------------------------------
