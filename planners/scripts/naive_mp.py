@@ -40,8 +40,8 @@ def _window_len(s):
     return L
 
 
-def dict1d(N, min_scale=0.5, hop=0.5, fold=2):
-    """[(s, p, xi array)] of the 1-D dictionary."""
+def dict1d(N, min_scale=0.5, hop=1.0, fold=2, bins=2.0):
+    """[(s, p, xi array)] of the 1-D dictionary (planners/src/mp.cpp, MpDictionary::raster())."""
     out = []
     smax = max(min_scale, min(N / 4.0, 64.0))
     scales = []
@@ -51,13 +51,13 @@ def dict1d(N, min_scale=0.5, hop=0.5, fold=2):
         s *= 2
     scales.append(math.inf)
     for s in scales:
-        L = _window_len(s) if not math.isinf(s) else N
-        if math.isinf(s) or L >= N:
+        if math.isinf(s) or not (4.0 * s / SQPI <= 0.5 * N):
             Lf = N // fold if (not math.isinf(s) and N % fold == 0 and N // fold >= 16) else N
         else:
-            Lf = min(N, max(8, L // fold))
-            while N % Lf != 0 and Lf > L:
-                Lf //= 2
+            Lf = 1
+            while Lf < bins * s:
+                Lf *= 2
+            Lf = min(Lf, N)
         h = max(1, _lround(hop * s)) if not math.isinf(s) else N
         xi = np.arange(Lf // 2 + 1) / Lf
         for p in range(0, N, h):

@@ -2,10 +2,13 @@
 // Mallat & Zhang, with MPTK-style local correlation updates; and the mp planner on top of it.
 #include "pinarray/planners/mp.hpp"
 
-#include <algorithm>  // std::max, std::min
+#include <algorithm>  // std::max, std::min, std::fill
 #include <cmath>      // std::cos, std::log2
 #include <complex>    // std::complex
-#include <memory>     // std::unique_ptr
+#include <map>        // std::map
+#include <memory>     // std::unique_ptr, std::shared_ptr
+#include <mutex>      // std::lock_guard
+#include <tuple>      // std::tuple
 
 #include "fftw_util.hpp"  // R2C, fftw_lock
 #include "internal.hpp"   // plan_mp, QuantRun
@@ -48,167 +51,391 @@ static inline double pair_energy(double qu, double qv, double S0, cd Z) {
   return uu >= vv ? (uu > 0 ? qu * qu / uu : 0.0) : qv * qv / vv;
 }
 
-struct Mp1D::Impl {
-  struct Block {
-    double s = kInf;
-    int L = 0, Lf = 0, h = 0, hop = 1;
-    bool full = false, exact = true;
-    std::vector<int> pos;
-    std::vector<double> win;
-    double S0 = 0;
-    std::vector<cd> W2, tw;
-    detail::R2C* fft = nullptr;
-    std::vector<double> bestE;
-    std::vector<int> bestJ;
-    double maxE = -1;
-    int maxI = 0;
-  };
-  int N = 0;
-  MpDictionary dict;
-  Eigen::VectorXd r;
-  std::vector<Block> blocks;
-  std::map<int, std::unique_ptr<detail::R2C>> ffts;
+namespace {
 
-  void build();
-  void window(Block& b, int i);
-  void block_max(Block& b) {
-    b.maxE = -1;
-    for (size_t i = 0; i < b.bestE.size(); ++i)
-      if (b.bestE[i] > b.maxE) {
-        b.maxE = b.bestE[i];
-        b.maxI = static_cast<int>(i);
-      }
+// FFTW plans shared by every engine of the process (plans are immutable and their new-array
+// execution is thread safe; only planning needs the lock). Batch plans run over a block's frame
+// buffer, whose alignment is fftw_malloc's like the buffers they were planned on; single-frame
+// plans are unaligned (frames sit at any offset of that buffer).
+fftw_plan cached_r2c(int Lf, int howmany) {
+  static std::map<std::pair<int, int>, fftw_plan> plans;
+  std::lock_guard<std::mutex> g(detail::fftw_lock());
+  fftw_plan& p = plans[{Lf, howmany}];
+  if (!p) {
+    const int nb = Lf / 2 + 1;
+    double* in = fftw_alloc_real(static_cast<size_t>(Lf) * howmany);
+    fftw_complex* out = fftw_alloc_complex(static_cast<size_t>(nb) * howmany);
+    const unsigned flags = FFTW_ESTIMATE | (howmany == 1 ? FFTW_UNALIGNED : 0u);
+    p = fftw_plan_many_dft_r2c(1, &Lf, howmany, in, nullptr, 1, Lf, out, nullptr, 1, nb, flags);
+    fftw_free(in);
+    fftw_free(out);
   }
-  void all() {
-    for (auto& b : blocks) {
-      for (int i = 0; i < static_cast<int>(b.pos.size()); ++i) window(b, i);
-      block_max(b);
-    }
-  }
+  return p;
+}
+
+struct FftwReal {  // fftw_malloc'd array (SIMD alignment for the batch plans)
+  double* p = nullptr;
+  explicit FftwReal(size_t n) : p(fftw_alloc_real(n)) {}
+  ~FftwReal() { fftw_free(p); }
+  FftwReal(const FftwReal&) = delete;
+  FftwReal& operator=(const FftwReal&) = delete;
+};
+struct FftwComplex {
+  cd* p = nullptr;
+  explicit FftwComplex(size_t n) : p(reinterpret_cast<cd*>(fftw_alloc_complex(n))) {}
+  ~FftwComplex() { fftw_free(p); }
+  FftwComplex(const FftwComplex&) = delete;
+  FftwComplex& operator=(const FftwComplex&) = delete;
 };
 
-void Mp1D::Impl::build() {
+}  // namespace
+
+// The dictionary as MPTK organises it: one block per scale, each a short-time Fourier transform.
+// A block's frames are the window of its scale at every position of its grid, folded to its FFT
+// length Lf by the raster index (sample n goes to bin n mod Lf), so bin j of a frame's FFT is the
+// correlation sum_n r(n) w(n - p) e^{-2 pi i j n / Lf} itself; the best phase per (p, j) follows
+// in closed form from it and the Gram of {w cos, w sin}. Only the frames overlapping a
+// subtracted atom change; their FFTs are redone, everything else is kept.
+namespace {
+
+struct BlockGeo {
+  double s = kInf;
+  bool full = false;    // the window covers the whole raster (periodic envelope or cosine)
+  bool exact = true;    // Lf divides N: the bins are periodic on the raster
+  bool direct = false;  // small Lf: direct sums with the window premultiplied, no FFT
+  int Lw = 0, h = 0;    // window samples n = p - h ... p - h + Lw - 1 (wrapping)
+  int Lf = 0, nb = 0;   // FFT length and bins 0 .. Lf / 2
+  int hop = 1;
+  bool regular = true;  // positions k * hop cover the raster evenly (N % hop == 0)
+  std::vector<int> pos, n0;  // position and first sample (in [0, N)) of each frame
+  std::vector<double> win;
+  double S0 = 0;
+  // The Gram at bin j depends on a frame only through s0 = n0 mod Lf: per such phase class the
+  // energy is A qu^2 + B qu qv + C qv^2 (pair_energy with the Gram solved once).
+  std::vector<int> cls;         // per frame
+  std::vector<double> A, B, C;  // class x nb
+  std::vector<double> Er, Ei;   // direct: class x nb x Lw, w_m e^{-2 pi i j (s0 + m) / Lf}
+  fftw_plan batch = nullptr, one = nullptr;
+};
+
+struct Layout {
+  int N = 0, pad = 0;  // the residual is kept with its first `pad` samples repeated at the end
+  std::vector<BlockGeo> blocks;
+};
+
+std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
+  auto L = std::make_shared<Layout>();
+  L->N = N;
   std::vector<double> scales;
-  // Default widest scale: a quarter of the array, at most 64 modules; wider shapes are left to the
-  // pure cosines (every wider scale costs a full-length recomputation per atom).
   const double smax =
       dict.max_scale > 0 ? dict.max_scale : std::max(dict.min_scale, std::min(N / 4.0, 64.0));
   for (double s = dict.min_scale; s <= smax * (1 + 1e-9); s *= 2) scales.push_back(s);
   if (dict.cosines) scales.push_back(kInf);
   for (double s : scales) {
-    Block b;
+    BlockGeo b;
     b.s = s;
-    int L = 1;
-    if (s < kInf) {
-      while (L < 2.0 * gauss_pi_radius(s)) L *= 2;
-    }
-    if (!(s < kInf) || L >= N) {
+    const double R = s < kInf ? gauss_pi_radius(s) : kInf;
+    if (!(R <= 0.5 * N)) {
+      // The envelope reaches around the raster: one window over all N modules, the module's
+      // periodic envelope centred at h = N / 2.
       b.full = true;
-      b.L = N;
-      // Bins must stay periodic on the raster: fold only by a divisor of N, and only long ones.
+      b.Lw = N;
+      b.h = N / 2;
       b.Lf = (s < kInf && N % dict.fold == 0 && N / dict.fold >= 16) ? N / dict.fold : N;
+      b.win.resize(static_cast<size_t>(N));
+      for (int m = 0; m < N; ++m) b.win[static_cast<size_t>(m)] = gabor1d_env(s, b.h, m, N);
     } else {
-      b.L = L;
-      // Short windows are zero-padded to at least 8 bins (finer frequencies for small arrays).
-      b.Lf = std::min(N, std::max(8, L / dict.fold));
-      while (N % b.Lf != 0 && b.Lf > L) b.Lf /= 2;
+      // Local: the samples where the envelope is not cut, |m| < R, i.e. 2h + 1 of them.
+      b.h = std::max(0, static_cast<int>(std::ceil(R)) - 1);
+      while (gauss_pi(b.h + 1, s) > 0) ++b.h;
+      while (b.h > 0 && !(gauss_pi(b.h, s) > 0)) --b.h;
+      b.Lw = 2 * b.h + 1;
+      b.win.resize(static_cast<size_t>(b.Lw));
+      for (int m = 0; m < b.Lw; ++m) b.win[static_cast<size_t>(m)] = gauss_pi(m - b.h, s);
+      // Bins 1 / Lf apart, Lf the power of two >= bins * s: the Gaussian's spectrum is ~ 1 / s
+      // wide.
+      b.Lf = 1;
+      while (b.Lf < dict.bins * s) b.Lf *= 2;
+      b.Lf = std::min(b.Lf, N);
     }
-    b.h = b.L / 2;
     b.exact = N % b.Lf == 0;
+    b.nb = b.Lf / 2 + 1;
+    b.direct = b.Lf <= 8 && !b.full;
     b.hop = (s < kInf) ? std::max(1, static_cast<int>(std::lround(dict.hop * s))) : N;
-    for (int p = 0; p < N; p += b.hop) b.pos.push_back(p);
-    b.win.resize(static_cast<size_t>(b.L));
-    for (int m = 0; m < b.L; ++m)
-      b.win[static_cast<size_t>(m)] = b.full ? gabor1d_env(s, b.h, m, N) : gauss_pi(m - b.h, s);
-    std::vector<double> w2f(static_cast<size_t>(b.Lf), 0.0);
+    b.regular = N % b.hop == 0;
+    for (int p = 0; p < N; p += b.hop) {
+      b.pos.push_back(p);
+      b.n0.push_back(((p - b.h) % N + N) % N);
+    }
+    if (!b.full) L->pad = std::max(L->pad, b.Lw);
+    const int Lf = b.Lf;
+    std::vector<double> w2f(static_cast<size_t>(Lf), 0.0);
     b.S0 = 0;
-    for (int m = 0; m < b.L; ++m) {
+    for (int m = 0; m < b.Lw; ++m) {
       const double w2 = b.win[static_cast<size_t>(m)] * b.win[static_cast<size_t>(m)];
-      w2f[static_cast<size_t>(m % b.Lf)] += w2;
+      w2f[static_cast<size_t>(m % Lf)] += w2;
       b.S0 += w2;
     }
-    b.W2.resize(static_cast<size_t>(b.Lf));
-    b.tw.resize(static_cast<size_t>(b.Lf));
-    for (int k = 0; k < b.Lf; ++k) {
-      b.tw[static_cast<size_t>(k)] = std::polar(1.0, -2 * kPi * k / b.Lf);
+    // W2[k] = sum_m w2f[m] e^{-2 pi i k m / Lf}.
+    std::vector<cd> W2(static_cast<size_t>(Lf));
+    {
+      FftwReal fi(static_cast<size_t>(Lf));
+      FftwComplex fo(static_cast<size_t>(b.nb));
+      std::copy(w2f.begin(), w2f.end(), fi.p);
+      fftw_execute_dft_r2c(cached_r2c(Lf, 1), fi.p, reinterpret_cast<fftw_complex*>(fo.p));
+      for (int k = 0; k < b.nb; ++k) {
+        W2[static_cast<size_t>(k)] = fo.p[k];
+        if (k > 0 && k < Lf - k) W2[static_cast<size_t>(Lf - k)] = std::conj(fo.p[k]);
+      }
     }
-    // W2 by an FFT of the folded squared window.
-    auto& f = ffts[b.Lf];
-    if (!f) f = std::make_unique<detail::R2C>(b.Lf);
-    b.fft = f.get();
-    std::copy(w2f.begin(), w2f.end(), b.fft->in);
-    b.fft->run();
-    for (int k = 0; k <= b.Lf / 2; ++k) {
-      b.W2[static_cast<size_t>(k)] = b.fft->out[k];
-      if (k > 0 && k < b.Lf - k) b.W2[static_cast<size_t>(b.Lf - k)] = std::conj(b.fft->out[k]);
+    // Z = sum_m w_m^2 e^{4 pi i j (s0 + m) / Lf} = e^{4 pi i j s0 / Lf} conj(W2[2j]).
+    std::vector<int> cls_of(static_cast<size_t>(Lf), -1);
+    int ncls = 0;
+    for (int n0 : b.n0) {
+      const int s0 = n0 % Lf;
+      if (cls_of[static_cast<size_t>(s0)] < 0) {
+        cls_of[static_cast<size_t>(s0)] = ncls++;
+        for (int j = 0; j < b.nb; ++j) {
+          const cd Z = std::polar(1.0, 2 * kPi * double((2L * j * s0) % Lf) / Lf) *
+                       std::conj(W2[static_cast<size_t>((2 * j) % Lf)]);
+          const double uu = 0.5 * (b.S0 + Z.real()), vv = 0.5 * (b.S0 - Z.real()),
+                       uv = 0.5 * Z.imag();
+          const double det = uu * vv - uv * uv;
+          double ca = 0, cb = 0, cc = 0;
+          if (det > 1e-12 * b.S0 * b.S0) {
+            ca = vv / det;
+            cb = -2.0 * uv / det;
+            cc = uu / det;
+          } else if (uu >= vv) {
+            ca = uu > 0 ? 1.0 / uu : 0.0;
+          } else {
+            cc = 1.0 / vv;
+          }
+          b.A.push_back(ca);
+          b.B.push_back(cb);
+          b.C.push_back(cc);
+          if (b.direct)
+            for (int m = 0; m < b.Lw; ++m) {
+              const cd e = b.win[static_cast<size_t>(m)] *
+                           std::polar(1.0, -2 * kPi * double((long(j) * (s0 + m)) % Lf) / Lf);
+              b.Er.push_back(e.real());
+              b.Ei.push_back(e.imag());
+            }
+        }
+      }
+      b.cls.push_back(cls_of[static_cast<size_t>(s0)]);
     }
-    b.bestE.assign(b.pos.size(), 0.0);
-    b.bestJ.assign(b.pos.size(), 0);
-    blocks.push_back(std::move(b));
+    if (!b.direct) {
+      b.batch = cached_r2c(Lf, static_cast<int>(b.pos.size()));
+      b.one = cached_r2c(Lf, 1);
+    }
+    L->blocks.push_back(std::move(b));
+  }
+  return L;
+}
+
+// One layout per (N, dictionary), built once per process: a shape's first term then costs only
+// its correlations.
+std::shared_ptr<const Layout> layout(int N, const MpDictionary& d) {
+  using Key = std::tuple<int, double, double, double, int, double, bool>;
+  static std::map<Key, std::shared_ptr<const Layout>> cache;
+  static std::mutex mu;
+  const Key k{N, d.min_scale, d.max_scale, d.hop, d.fold, d.bins, d.cosines};
+  {
+    std::lock_guard<std::mutex> g(mu);
+    auto it = cache.find(k);
+    if (it != cache.end()) return it->second;
+  }
+  auto L = make_layout(N, d);
+  std::lock_guard<std::mutex> g(mu);
+  return cache.emplace(k, std::move(L)).first->second;
+}
+
+}  // namespace
+
+struct Mp1D::Impl {
+  struct Block {
+    const BlockGeo* g = nullptr;
+    std::unique_ptr<FftwReal> in;      // frames x Lf (FFT blocks)
+    std::unique_ptr<FftwComplex> out;  // frames x nb
+    std::vector<double> bestE;
+    std::vector<int> bestJ;
+    std::vector<double> cmaxE;  // per chunk of kChunk frames: its best
+    std::vector<int> cmaxI;
+    double maxE = -1;
+    int maxI = 0;
+  };
+  static constexpr int kChunk = 32;
+  int N = 0;
+  std::shared_ptr<const Layout> L;
+  Eigen::VectorXd r;
+  std::vector<double> rp;  // r, then its first L->pad samples again: windows never wrap in it
+  std::vector<Block> blocks;
+
+  void init(const Eigen::VectorXd& signal, const MpDictionary& dict) {
+    N = static_cast<int>(signal.size());
+    L = layout(N, dict);
+    blocks.resize(L->blocks.size());
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      Block& b = blocks[i];
+      b.g = &L->blocks[i];
+      const size_t nf = b.g->pos.size();
+      if (!b.g->direct) {
+        b.in = std::make_unique<FftwReal>(nf * static_cast<size_t>(b.g->Lf));
+        b.out = std::make_unique<FftwComplex>(nf * static_cast<size_t>(b.g->nb));
+      }
+      b.bestE.assign(nf, 0.0);
+      b.bestJ.assign(nf, 0);
+      b.cmaxE.assign((nf + kChunk - 1) / kChunk, -1.0);
+      b.cmaxI.assign(b.cmaxE.size(), 0);
+    }
+    set(signal);
+  }
+  void set(const Eigen::VectorXd& signal) {
+    r = signal;
+    rp.resize(static_cast<size_t>(N + L->pad));
+    for (int n = 0; n < N + L->pad; ++n) rp[static_cast<size_t>(n)] = r(n % N);
+    for (auto& b : blocks) recompute(b);
+  }
+  void fill(Block& b, int i);
+  void transform(Block& b, int i);
+  void energies(Block& b, int i);
+  void frame(Block& b, int i) {
+    if (!b.g->direct) {
+      fill(b, i);
+      transform(b, i);
+    }
+    energies(b, i);
+  }
+  void chunk_max(Block& b, int c);
+  void block_max(Block& b);
+  void recompute(Block& b) {
+    const BlockGeo& G = *b.g;
+    const int nf = static_cast<int>(G.pos.size());
+    if (!G.direct) {
+      for (int i = 0; i < nf; ++i) fill(b, i);
+      fftw_execute_dft_r2c(G.batch, b.in->p, reinterpret_cast<fftw_complex*>(b.out->p));
+    }
+    for (int i = 0; i < nf; ++i) energies(b, i);
+    for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
+    block_max(b);
+  }
+};
+
+void Mp1D::Impl::fill(Block& b, int i) {
+  const BlockGeo& G = *b.g;
+  const int Lf = G.Lf;
+  double* in = b.in->p + static_cast<size_t>(i) * Lf;
+  std::fill(in, in + Lf, 0.0);
+  const int n0 = G.n0[static_cast<size_t>(i)];
+  const double* w = G.win.data();
+  if (G.full) {  // the whole raster, wrapping once
+    int n = n0, k = n0 % Lf;
+    for (int m = 0; m < G.Lw; ++m) {
+      in[k] += r(n) * w[m];
+      if (++n == N) n = 0;
+      if (++k == Lf) k = 0;
+    }
+    return;
+  }
+  const double* rr = rp.data() + n0;  // windows never wrap in rp
+  for (int m = 0, k = n0 % Lf; m < G.Lw;) {
+    const int run = std::min(G.Lw - m, Lf - k);
+    for (int t = 0; t < run; ++t) in[k + t] += rr[m + t] * w[m + t];
+    m += run;
+    k = 0;
   }
 }
 
-void Mp1D::Impl::window(Block& b, int i) {
-  const int n0 = b.pos[static_cast<size_t>(i)] - b.h;
-  const int nj = b.Lf / 2 + 1;
+void Mp1D::Impl::transform(Block& b, int i) {
+  const BlockGeo& G = *b.g;
+  fftw_execute_dft_r2c(G.one, b.in->p + static_cast<size_t>(i) * G.Lf,
+                       reinterpret_cast<fftw_complex*>(b.out->p + static_cast<size_t>(i) * G.nb));
+}
+
+void Mp1D::Impl::energies(Block& b, int i) {
+  const BlockGeo& G = *b.g;
+  const int Lf = G.Lf, nb = G.nb;
+  const int n0 = G.n0[static_cast<size_t>(i)];
   double best = 0;
   int bestj = 0;
-  const bool wraps = n0 < 0 || n0 + b.L > N;
-  if (!b.exact && wraps) {
+  if (!G.exact && n0 + G.Lw > N) {
     // The bins are not periodic on the raster here: direct sums with the true indices.
-    for (int j = 0; j < nj; ++j) {
+    for (int j = 0; j < nb; ++j) {
       cd Q = 0, Z = 0;
-      for (int m = 0; m < b.L; ++m) {
-        const int n = ((n0 + m) % N + N) % N;
-        const double w = b.win[static_cast<size_t>(m)];
-        Q += r(n) * w * std::polar(1.0, -2 * kPi * double(j) * n / b.Lf);
-        Z += w * w * std::polar(1.0, 4 * kPi * double(j) * n / b.Lf);
+      for (int m = 0; m < G.Lw; ++m) {
+        const int n = (n0 + m) % N;
+        const double w = G.win[static_cast<size_t>(m)];
+        Q += r(n) * w * std::polar(1.0, -2 * kPi * double(j) * n / Lf);
+        Z += w * w * std::polar(1.0, 4 * kPi * double(j) * n / Lf);
       }
-      const double e = pair_energy(Q.real(), -Q.imag(), b.S0, Z);
+      const double e = pair_energy(Q.real(), -Q.imag(), G.S0, Z);
       if (e > best) {
         best = e;
         bestj = j;
       }
     }
   } else {
-    double* in = b.fft->in;
-    std::fill(in, in + b.Lf, 0.0);
-    int n = ((n0 % N) + N) % N;
-    for (int m = 0, k = 0; m < b.L; ++m) {
-      in[k] += r(n) * b.win[static_cast<size_t>(m)];
-      if (++n == N) n = 0;
-      if (++k == b.Lf) k = 0;
-    }
-    b.fft->run();
-    const int Lf = b.Lf;
-    const int s0 = ((n0 % Lf) + Lf) % Lf;
-    int a1 = 0, a2 = 0;  // (j n0) mod Lf and (2 j n0) mod Lf
-    const cd* X = b.fft->out;
-    for (int j = 0; j < nj; ++j) {
-      const cd Q = b.tw[static_cast<size_t>(a1)] * X[j];
-      const cd Z =
-          std::conj(b.W2[static_cast<size_t>((2 * j) % Lf)] * b.tw[static_cast<size_t>(a2)]);
-      const double e = pair_energy(Q.real(), -Q.imag(), b.S0, Z);
-      if (e > best) {
-        best = e;
-        bestj = j;
+    const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(i)]) * nb;
+    const double *A = G.A.data() + c0, *B = G.B.data() + c0, *C = G.C.data() + c0;
+    if (G.direct) {
+      const double* rr = rp.data() + n0;
+      const int Lw = G.Lw;
+      for (int j = 0; j < nb; ++j) {
+        const double* er = G.Er.data() + (c0 + static_cast<size_t>(j)) * Lw;
+        const double* ei = G.Ei.data() + (c0 + static_cast<size_t>(j)) * Lw;
+        double qr = 0, qi = 0;
+        for (int m = 0; m < Lw; ++m) {
+          qr += rr[m] * er[m];
+          qi += rr[m] * ei[m];
+        }
+        const double qu = qr, qv = -qi;
+        const double e = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
+        if (e > best) {
+          best = e;
+          bestj = j;
+        }
       }
-      a1 += s0;
-      if (a1 >= Lf) a1 -= Lf;
-      a2 += 2 * s0;
-      while (a2 >= Lf) a2 -= Lf;
+    } else {
+      const cd* X = b.out->p + static_cast<size_t>(i) * nb;
+      for (int j = 0; j < nb; ++j) {
+        const double qu = X[j].real(), qv = -X[j].imag();
+        const double e = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
+        if (e > best) {
+          best = e;
+          bestj = j;
+        }
+      }
     }
   }
   b.bestE[static_cast<size_t>(i)] = best;
   b.bestJ[static_cast<size_t>(i)] = bestj;
 }
 
+void Mp1D::Impl::chunk_max(Block& b, int c) {
+  const int i0 = c * kChunk, i1 = std::min(static_cast<int>(b.bestE.size()), i0 + kChunk);
+  double e = -1;
+  int at = i0;
+  for (int i = i0; i < i1; ++i)
+    if (b.bestE[static_cast<size_t>(i)] > e) {
+      e = b.bestE[static_cast<size_t>(i)];
+      at = i;
+    }
+  b.cmaxE[static_cast<size_t>(c)] = e;
+  b.cmaxI[static_cast<size_t>(c)] = at;
+}
+
+void Mp1D::Impl::block_max(Block& b) {
+  b.maxE = -1;
+  for (size_t c = 0; c < b.cmaxE.size(); ++c)
+    if (b.cmaxE[c] > b.maxE) {
+      b.maxE = b.cmaxE[c];
+      b.maxI = b.cmaxI[c];
+    }
+}
+
 Mp1D::Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict) : impl_(new Impl) {
-  impl_->N = static_cast<int>(signal.size());
-  impl_->dict = dict;
-  impl_->r = signal;
-  impl_->build();
-  impl_->all();
+  impl_->init(signal, dict);
 }
 
 Mp1D::~Mp1D() = default;
@@ -221,13 +448,12 @@ const Eigen::VectorXd& Mp1D::residual() const {
 
 long Mp1D::atoms() const {
   long n = 0;
-  for (const auto& b : impl_->blocks) n += static_cast<long>(b.pos.size()) * (b.Lf / 2 + 1);
+  for (const auto& b : impl_->blocks) n += static_cast<long>(b.g->pos.size()) * b.g->nb;
   return n;
 }
 
 void Mp1D::reset(const Eigen::VectorXd& residual) {
-  impl_->r = residual;
-  impl_->all();
+  impl_->set(residual);
 }
 
 MpMatch Mp1D::fit(double s, double p, double xi) const {
@@ -257,8 +483,8 @@ MpMatch Mp1D::match() const {
     if (!bb || b.maxE > bb->maxE) bb = &b;
   if (!bb || bb->maxE <= 0) return {};
   const int i = bb->maxI;
-  return fit(bb->s, bb->pos[static_cast<size_t>(i)],
-             double(bb->bestJ[static_cast<size_t>(i)]) / bb->Lf);
+  return fit(bb->g->s, bb->g->pos[static_cast<size_t>(i)],
+             double(bb->bestJ[static_cast<size_t>(i)]) / bb->g->Lf);
 }
 
 MpMatch Mp1D::refine(const MpMatch& m0) const {
@@ -305,33 +531,43 @@ MpMatch Mp1D::refine(const MpMatch& m0) const {
 
 void Mp1D::subtract(int n0, const double* delta, int len) {
   auto& I = *impl_;
-  const int N = I.N;
+  const int N = I.N, pad = I.L->pad;
   int n = ((n0 % N) + N) % N;
   const int c0 = n;
   for (int i = 0; i < len; ++i) {
     I.r(n) -= delta[i];
+    I.rp[static_cast<size_t>(n)] = I.r(n);
+    if (n < pad) I.rp[static_cast<size_t>(N + n)] = I.r(n);
     if (++n == N) n = 0;
   }
+  thread_local std::vector<int> touched;
   for (auto& b : I.blocks) {
-    const int np = static_cast<int>(b.pos.size());
-    if (b.full || len + b.L >= N || N % b.hop != 0) {
-      if (b.full || len + b.L >= N) {
-        for (int i = 0; i < np; ++i) I.window(b, i);
-      } else {
-        for (int i = 0; i < np; ++i) {
-          // circular intersection of [p - h, p - h + L) with [c0, c0 + len)
-          const int st = ((b.pos[static_cast<size_t>(i)] - b.h - c0) % N + N) % N;
-          if (st < len || st + b.L > N) I.window(b, i);
-        }
+    const BlockGeo& G = *b.g;
+    const int np = static_cast<int>(G.pos.size());
+    if (G.full || len + G.Lw >= N) {
+      I.recompute(b);
+      continue;
+    }
+    touched.clear();
+    if (!G.regular) {
+      for (int i = 0; i < np; ++i) {
+        // circular intersection of [n0, n0 + Lw) with [c0, c0 + len)
+        const int st = ((G.n0[static_cast<size_t>(i)] - c0) % N + N) % N;
+        if (st < len || st + G.Lw > N) touched.push_back(i);
       }
     } else {
-      // Window at p intersects iff c0 - L + h < p < c0 + len + h (unwrapped).
-      const int plo = c0 - b.L + b.h + 1, phi = c0 + len + b.h - 1;
-      int i0 = plo >= 0 ? (plo + b.hop - 1) / b.hop : -((-plo) / b.hop);
-      for (int q = i0; q * b.hop <= phi; ++q) {
-        const int pm = ((q * b.hop) % N + N) % N;
-        I.window(b, pm / b.hop);
-      }
+      // Window at p intersects iff c0 - Lw + h < p < c0 + len + h (unwrapped); these are fewer
+      // than N apart, so each frame comes once.
+      const int plo = c0 - G.Lw + G.h + 1, phi = c0 + len + G.h - 1;
+      const int q0 = plo >= 0 ? (plo + G.hop - 1) / G.hop : -((-plo) / G.hop);
+      for (int q = q0; q * G.hop <= phi; ++q) touched.push_back(((q * G.hop) % N + N) % N / G.hop);
+    }
+    for (int i : touched) I.frame(b, i);
+    int last = -1;
+    for (int i : touched) {
+      const int c = i / Impl::kChunk;
+      if (c != last) I.chunk_max(b, c);  // touched frames come in (wrapped) increasing order
+      last = c;
     }
     I.block_max(b);
   }

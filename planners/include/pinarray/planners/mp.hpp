@@ -11,18 +11,30 @@
 
 namespace pinarray::planners {
 
-// The discrete dictionary of the matching step. Scales s = min_scale * 2^j up to max_scale
-// (0: a quarter of the array, at most 64 modules in 1-D and 8 in 2-D), plus the pure cosines (no
-// envelope). A window of scale s is 2^ceil(log2(8 s / sqrt(pi))) long, the smallest power of two
-// that holds the whole envelope; positions are max(1, round(hop * s)) apart; frequencies are the
-// FFT bins of the window folded `fold` times (fold 1: bins 1/L, fold 2: 2/L ...), so every atom's
-// frequency field is exact.
+// The discrete dictionary of the matching step, organised as MPTK's: one block per scale
+// s = min_scale * 2^j up to max_scale (0: a quarter of the array, at most 64 modules in 1-D and 8
+// in 2-D), plus the pure cosines (no envelope). Positions are max(1, round(hop * s)) apart.
+// 1-D (Mp1D): a block is a short-time Fourier transform whose window is the envelope's support
+// (|n - p| < 4 s / sqrt(pi)); its frequencies are the bins j / Lf, Lf the power of two >= bins * s,
+// so every atom's frequency field is exact; an envelope reaching around the raster makes a
+// full-length block (Lf = N / fold when that is >= 16). 2-D (Mp2D): windows 2^ceil(log2(8 s /
+// sqrt(pi))) long per axis, frequencies the FFT bins of the window folded `fold` times.
 struct MpDictionary {
   double min_scale = 0.5;
   double max_scale = 0.0;
   double hop = 0.5;
   int fold = 2;
+  double bins = 2.0;
   bool cosines = true;
+  // Mp1D's default: positions one scale apart, bins 1 / (2 s) apart. Denser grids (hop 0.5 and
+  // the older 4.5 s-long folded windows) found the 64x64 shapes with a few percent fewer atoms
+  // but cost 2-5x more per term; the pursuit step refines the position, frequency and scale of
+  // every match anyway.
+  static MpDictionary raster() {
+    MpDictionary d;
+    d.hop = 1.0;
+    return d;
+  }
 };
 
 // One atom found by the matching step (before any pursuit refinement).
@@ -33,7 +45,7 @@ struct MpMatch {
 
 class Mp1D {
  public:
-  Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict = {});
+  Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict = MpDictionary::raster());
   ~Mp1D();
   Mp1D(const Mp1D&) = delete;
   Mp1D& operator=(const Mp1D&) = delete;
