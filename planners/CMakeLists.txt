@@ -33,3 +33,7 @@ install(TARGETS pinarray-plan pinarray_planners RUNTIME DESTINATION ${CMAKE_INST
 add_executable(bench_planners bench/bench_planners.cpp)
 target_link_libraries(bench_planners PRIVATE pinarray_planners benchmark::benchmark PkgConfig::FFTW3)
 target_compile_options(bench_planners PRIVATE ${PINARRAY_WARNINGS})
+
+# The matching pursuit's inner loops (window fills, filter banks, quadratic forms) are written to
+# be vectorized; -O2's cheap cost model leaves them scalar.
+set_source_files_properties(src/mp.cpp PROPERTIES COMPILE_OPTIONS "-O3")

@@ -40,8 +40,8 @@ def _window_len(s):
     return L
 
 
-def dict1d(N, min_scale=0.5, hop=1.0, fold=2, bins=2.0):
-    """[(s, p, xi array)] of the 1-D dictionary (planners/src/mp.cpp, MpDictionary::raster())."""
+def dict1d(N, min_scale=0.5, hop=0.5, fold=2, bins=2.0, min_bins=1):
+    """[(s, p, xi array)] of the 1-D dictionary (planners/src/mp.cpp, MpDictionary's defaults)."""
     out = []
     smax = max(min_scale, min(N / 4.0, 64.0))
     scales = []
@@ -55,7 +55,7 @@ def dict1d(N, min_scale=0.5, hop=1.0, fold=2, bins=2.0):
             Lf = N // fold if (not math.isinf(s) and N % fold == 0 and N // fold >= 16) else N
         else:
             Lf = 1
-            while Lf < bins * s:
+            while Lf < bins * s or Lf < min_bins:
                 Lf *= 2
             Lf = min(Lf, N)
         h = max(1, _lround(hop * s)) if not math.isinf(s) else N

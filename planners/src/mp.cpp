@@ -73,20 +73,51 @@ fftw_plan cached_r2c(int Lf, int howmany) {
   return p;
 }
 
-struct FftwReal {  // fftw_malloc'd array (SIMD alignment for the batch plans)
-  double* p = nullptr;
-  explicit FftwReal(size_t n) : p(fftw_alloc_real(n)) {}
-  ~FftwReal() { fftw_free(p); }
-  FftwReal(const FftwReal&) = delete;
-  FftwReal& operator=(const FftwReal&) = delete;
+// fftw_malloc'd arrays (SIMD alignment for the batch plans), recycled per thread: an engine's
+// frame buffers are large enough for malloc to map fresh pages each time, and the page faults
+// cost as much as the correlations.
+class BufferPool {
+ public:
+  void* get(size_t bytes) {
+    auto it = free_.find(bytes);
+    if (it == free_.end()) return fftw_malloc(bytes);
+    void* p = it->second;
+    free_.erase(it);
+    held_ -= bytes;
+    return p;
+  }
+  void put(void* p, size_t bytes) {
+    if (held_ + bytes > (size_t{64} << 20)) {  // keep at most 64 MiB per thread
+      fftw_free(p);
+      return;
+    }
+    free_.emplace(bytes, p);
+    held_ += bytes;
+  }
+  ~BufferPool() {
+    for (auto& kv : free_) fftw_free(kv.second);
+  }
+
+ private:
+  std::multimap<size_t, void*> free_;
+  size_t held_ = 0;
 };
-struct FftwComplex {
-  cd* p = nullptr;
-  explicit FftwComplex(size_t n) : p(reinterpret_cast<cd*>(fftw_alloc_complex(n))) {}
-  ~FftwComplex() { fftw_free(p); }
-  FftwComplex(const FftwComplex&) = delete;
-  FftwComplex& operator=(const FftwComplex&) = delete;
+BufferPool& pool() {
+  thread_local BufferPool p;
+  return p;
+}
+template <class T>
+struct FftwArray {
+  T* p = nullptr;
+  size_t bytes = 0;
+  explicit FftwArray(size_t n)
+      : p(static_cast<T*>(pool().get(n * sizeof(T)))), bytes(n * sizeof(T)) {}
+  ~FftwArray() { pool().put(p, bytes); }
+  FftwArray(const FftwArray&) = delete;
+  FftwArray& operator=(const FftwArray&) = delete;
 };
+using FftwReal = FftwArray<double>;
+using FftwComplex = FftwArray<cd>;
 
 }  // namespace
 
@@ -102,11 +133,11 @@ struct BlockGeo {
   double s = kInf;
   bool full = false;    // the window covers the whole raster (periodic envelope or cosine)
   bool exact = true;    // Lf divides N: the bins are periodic on the raster
-  bool direct = false;  // small Lf: direct sums with the window premultiplied, no FFT
+  bool direct = false;  // small Lf: one frame by direct sums (window premultiplied), not FFTW
   int Lw = 0, h = 0;    // window samples n = p - h ... p - h + Lw - 1 (wrapping)
   int Lf = 0, nb = 0;   // FFT length and bins 0 .. Lf / 2
   int hop = 1;
-  bool regular = true;  // positions k * hop cover the raster evenly (N % hop == 0)
+  bool regular = true;       // positions k * hop cover the raster evenly (N % hop == 0)
   std::vector<int> pos, n0;  // position and first sample (in [0, N)) of each frame
   std::vector<double> win;
   double S0 = 0;
@@ -155,7 +186,7 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       // Bins 1 / Lf apart, Lf the power of two >= bins * s: the Gaussian's spectrum is ~ 1 / s
       // wide.
       b.Lf = 1;
-      while (b.Lf < dict.bins * s) b.Lf *= 2;
+      while (b.Lf < dict.bins * s || b.Lf < dict.min_bins) b.Lf *= 2;
       b.Lf = std::min(b.Lf, N);
     }
     b.exact = N % b.Lf == 0;
@@ -225,10 +256,8 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       }
       b.cls.push_back(cls_of[static_cast<size_t>(s0)]);
     }
-    if (!b.direct) {
-      b.batch = cached_r2c(Lf, static_cast<int>(b.pos.size()));
-      b.one = cached_r2c(Lf, 1);
-    }
+    b.batch = cached_r2c(Lf, static_cast<int>(b.pos.size()));
+    b.one = cached_r2c(Lf, 1);
     L->blocks.push_back(std::move(b));
   }
   return L;
@@ -237,10 +266,10 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
 // One layout per (N, dictionary), built once per process: a shape's first term then costs only
 // its correlations.
 std::shared_ptr<const Layout> layout(int N, const MpDictionary& d) {
-  using Key = std::tuple<int, double, double, double, int, double, bool>;
+  using Key = std::tuple<int, double, double, double, int, double, int, bool>;
   static std::map<Key, std::shared_ptr<const Layout>> cache;
   static std::mutex mu;
-  const Key k{N, d.min_scale, d.max_scale, d.hop, d.fold, d.bins, d.cosines};
+  const Key k{N, d.min_scale, d.max_scale, d.hop, d.fold, d.bins, d.min_bins, d.cosines};
   {
     std::lock_guard<std::mutex> g(mu);
     auto it = cache.find(k);
@@ -269,21 +298,23 @@ struct Mp1D::Impl {
   int N = 0;
   std::shared_ptr<const Layout> L;
   Eigen::VectorXd r;
-  std::vector<double> rp;  // r, then its first L->pad samples again: windows never wrap in it
+  std::vector<double> rp;    // r, then its first L->pad samples again: windows never wrap in it
+  std::vector<double> escr;  // one frame's energies
   std::vector<Block> blocks;
 
   void init(const Eigen::VectorXd& signal, const MpDictionary& dict) {
     N = static_cast<int>(signal.size());
     L = layout(N, dict);
     blocks.resize(L->blocks.size());
+    size_t nbmax = 0;
+    for (const auto& g : L->blocks) nbmax = std::max(nbmax, static_cast<size_t>(g.nb));
+    escr.resize(nbmax);
     for (size_t i = 0; i < blocks.size(); ++i) {
       Block& b = blocks[i];
       b.g = &L->blocks[i];
       const size_t nf = b.g->pos.size();
-      if (!b.g->direct) {
-        b.in = std::make_unique<FftwReal>(nf * static_cast<size_t>(b.g->Lf));
-        b.out = std::make_unique<FftwComplex>(nf * static_cast<size_t>(b.g->nb));
-      }
+      b.in = std::make_unique<FftwReal>(nf * static_cast<size_t>(b.g->Lf));
+      b.out = std::make_unique<FftwComplex>(nf * static_cast<size_t>(b.g->nb));
       b.bestE.assign(nf, 0.0);
       b.bestJ.assign(nf, 0);
       b.cmaxE.assign((nf + kChunk - 1) / kChunk, -1.0);
@@ -294,33 +325,104 @@ struct Mp1D::Impl {
   void set(const Eigen::VectorXd& signal) {
     r = signal;
     rp.resize(static_cast<size_t>(N + L->pad));
-    for (int n = 0; n < N + L->pad; ++n) rp[static_cast<size_t>(n)] = r(n % N);
+    for (int n = 0; n < N + L->pad; n += N)
+      std::copy(r.data(), r.data() + std::min(N, N + L->pad - n), rp.data() + n);
     for (auto& b : blocks) recompute(b);
   }
   void fill(Block& b, int i);
   void transform(Block& b, int i);
-  void energies(Block& b, int i);
-  void frame(Block& b, int i) {
+  void energies(Block& b, int i, bool fft);
+  void frame(Block& b, int i) {  // one frame after a local change
     if (!b.g->direct) {
       fill(b, i);
       transform(b, i);
     }
-    energies(b, i);
+    energies(b, i, !b.g->direct);
   }
   void chunk_max(Block& b, int c);
   void block_max(Block& b);
+  void bank(Block& b);
   void recompute(Block& b) {
     const BlockGeo& G = *b.g;
     const int nf = static_cast<int>(G.pos.size());
-    if (!G.direct) {
-      for (int i = 0; i < nf; ++i) fill(b, i);
-      fftw_execute_dft_r2c(G.batch, b.in->p, reinterpret_cast<fftw_complex*>(b.out->p));
+    if (G.direct && G.hop == 1 && G.exact) {
+      bank(b);
+      for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
+      block_max(b);
+      return;
     }
-    for (int i = 0; i < nf; ++i) energies(b, i);
+    // All frames: one batch FFT, whatever Lf.
+    for (int i = 0; i < nf; ++i) fill(b, i);
+    fftw_execute_dft_r2c(G.batch, b.in->p, reinterpret_cast<fftw_complex*>(b.out->p));
+    for (int i = 0; i < nf; ++i) energies(b, i, true);
     for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
     block_max(b);
   }
 };
+
+// A small-scale block with a frame at every module, as a filter bank: per bin j, the residual
+// modulated by e^{-2 pi i j n / Lf} filtered by the window, then the quadratic forms, all as loops
+// over the position (the per-frame path is dominated by its overhead at these sizes).
+void Mp1D::Impl::bank(Block& b) {
+  const BlockGeo& G = *b.g;
+  const int Lf = G.Lf, nb = G.nb, Lw = G.Lw, h = G.h;
+  thread_local std::vector<double> yr, yi, qr, qi, e;
+  const int M = N + Lw;  // rp[0, M) holds every sample a window reads
+  yr.resize(static_cast<size_t>(M));
+  yi.resize(static_cast<size_t>(M));
+  // Q(p) for frame p reads rp[n0(p) + m]: n0 = p - h + N for p < h, else p - h. Positions are laid
+  // out as q = 0 .. N - 1 with base(q) = q - h + (q < h ? N : 0); the two runs are contiguous.
+  qr.assign(static_cast<size_t>(N), 0.0);
+  qi.assign(static_cast<size_t>(N), 0.0);
+  e.resize(static_cast<size_t>(N));
+  std::fill(b.bestE.begin(), b.bestE.end(), 0.0);
+  std::fill(b.bestJ.begin(), b.bestJ.end(), 0);
+  const double* rr = rp.data();
+  for (int j = 0; j < nb; ++j) {
+    double cs[8], sn[8];  // Lf <= 8 here
+    for (int k = 0; k < Lf; ++k) {
+      const double ang = 2 * kPi * double((j * k) % Lf) / Lf;
+      cs[k] = std::cos(ang);
+      sn[k] = -std::sin(ang);
+    }
+    for (int n0 = 0; n0 < M; n0 += Lf)
+      for (int k = 0; k < Lf && n0 + k < M; ++k) {
+        yr[static_cast<size_t>(n0 + k)] = rr[n0 + k] * cs[k];
+        yi[static_cast<size_t>(n0 + k)] = rr[n0 + k] * sn[k];
+      }
+    std::fill(qr.begin(), qr.end(), 0.0);
+    std::fill(qi.begin(), qi.end(), 0.0);
+    for (int m = 0; m < Lw; ++m) {
+      const double w = G.win[static_cast<size_t>(m)];
+      // q >= h: base q - h
+      const double* ar = yr.data() + m - h;
+      const double* ai = yi.data() + m - h;
+      for (int q = h; q < N; ++q) {
+        qr[static_cast<size_t>(q)] += w * ar[q];
+        qi[static_cast<size_t>(q)] += w * ai[q];
+      }
+      const double* br = yr.data() + N - h + m;
+      const double* bi = yi.data() + N - h + m;
+      for (int q = 0; q < h && q < N; ++q) {
+        qr[static_cast<size_t>(q)] += w * br[q];
+        qi[static_cast<size_t>(q)] += w * bi[q];
+      }
+    }
+    cd* out = b.out->p;
+    for (int q = 0; q < N; ++q) {
+      const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(q)]) * nb + j;
+      const double qu = qr[static_cast<size_t>(q)], qv = -qi[static_cast<size_t>(q)];
+      e[static_cast<size_t>(q)] = G.A[c0] * qu * qu + G.B[c0] * qu * qv + G.C[c0] * qv * qv;
+      out[static_cast<size_t>(q) * nb + j] = {qr[static_cast<size_t>(q)],
+                                              qi[static_cast<size_t>(q)]};
+    }
+    for (int q = 0; q < N; ++q)
+      if (e[static_cast<size_t>(q)] > b.bestE[static_cast<size_t>(q)]) {
+        b.bestE[static_cast<size_t>(q)] = e[static_cast<size_t>(q)];
+        b.bestJ[static_cast<size_t>(q)] = j;
+      }
+  }
+}
 
 void Mp1D::Impl::fill(Block& b, int i) {
   const BlockGeo& G = *b.g;
@@ -353,7 +455,7 @@ void Mp1D::Impl::transform(Block& b, int i) {
                        reinterpret_cast<fftw_complex*>(b.out->p + static_cast<size_t>(i) * G.nb));
 }
 
-void Mp1D::Impl::energies(Block& b, int i) {
+void Mp1D::Impl::energies(Block& b, int i, bool fft) {
   const BlockGeo& G = *b.g;
   const int Lf = G.Lf, nb = G.nb;
   const int n0 = G.n0[static_cast<size_t>(i)];
@@ -378,7 +480,7 @@ void Mp1D::Impl::energies(Block& b, int i) {
   } else {
     const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(i)]) * nb;
     const double *A = G.A.data() + c0, *B = G.B.data() + c0, *C = G.C.data() + c0;
-    if (G.direct) {
+    if (!fft) {
       const double* rr = rp.data() + n0;
       const int Lw = G.Lw;
       for (int j = 0; j < nb; ++j) {
@@ -397,12 +499,16 @@ void Mp1D::Impl::energies(Block& b, int i) {
         }
       }
     } else {
-      const cd* X = b.out->p + static_cast<size_t>(i) * nb;
+      // Two passes: the quadratic forms (vectorizable), then the first largest.
+      const double* X = reinterpret_cast<const double*>(b.out->p + static_cast<size_t>(i) * nb);
+      double* e = escr.data();
       for (int j = 0; j < nb; ++j) {
-        const double qu = X[j].real(), qv = -X[j].imag();
-        const double e = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
-        if (e > best) {
-          best = e;
+        const double qu = X[2 * j], qv = -X[2 * j + 1];
+        e[j] = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
+      }
+      for (int j = 0; j < nb; ++j) {
+        if (e[j] > best) {
+          best = e[j];
           bestj = j;
         }
       }

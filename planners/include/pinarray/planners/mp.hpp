@@ -15,9 +15,12 @@ namespace pinarray::planners {
 // s = min_scale * 2^j up to max_scale (0: a quarter of the array, at most 64 modules in 1-D and 8
 // in 2-D), plus the pure cosines (no envelope). Positions are max(1, round(hop * s)) apart.
 // 1-D (Mp1D): a block is a short-time Fourier transform whose window is the envelope's support
-// (|n - p| < 4 s / sqrt(pi)); its frequencies are the bins j / Lf, Lf the power of two >= bins * s,
-// so every atom's frequency field is exact; an envelope reaching around the raster makes a
-// full-length block (Lf = N / fold when that is >= 16). 2-D (Mp2D): windows 2^ceil(log2(8 s /
+// (|n - p| < 4 s / sqrt(pi)); its frequencies are the bins j / Lf, Lf the power of two
+// >= max(bins * s, min_bins), so every atom's frequency field is exact; an envelope reaching
+// around the raster makes a full-length block (Lf = N / fold when that is >= 16). Bins 1 / (2 s)
+// apart keep the 4x4 and 16x16 message counts of the earlier, 2x denser dictionary (bins
+// 1 / (4.5 s)) with half its atoms; positions one scale apart (hop 1) would halve them again but
+// lose OMP's 4x4 parabola (6 -> 12 messages to 20 %). 2-D (Mp2D): windows 2^ceil(log2(8 s /
 // sqrt(pi))) long per axis, frequencies the FFT bins of the window folded `fold` times.
 struct MpDictionary {
   double min_scale = 0.5;
@@ -25,16 +28,8 @@ struct MpDictionary {
   double hop = 0.5;
   int fold = 2;
   double bins = 2.0;
+  int min_bins = 1;
   bool cosines = true;
-  // Mp1D's default: positions one scale apart, bins 1 / (2 s) apart. Denser grids (hop 0.5 and
-  // the older 4.5 s-long folded windows) found the 64x64 shapes with a few percent fewer atoms
-  // but cost 2-5x more per term; the pursuit step refines the position, frequency and scale of
-  // every match anyway.
-  static MpDictionary raster() {
-    MpDictionary d;
-    d.hop = 1.0;
-    return d;
-  }
 };
 
 // One atom found by the matching step (before any pursuit refinement).
@@ -45,7 +40,7 @@ struct MpMatch {
 
 class Mp1D {
  public:
-  Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict = MpDictionary::raster());
+  Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict = {});
   ~Mp1D();
   Mp1D(const Mp1D&) = delete;
   Mp1D& operator=(const Mp1D&) = delete;
