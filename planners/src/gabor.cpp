@@ -166,17 +166,7 @@ Rbf rbf_decoded(const pa_msg& m) {
   return g;
 }
 
-PhaseFit fit_phase(const double* r, const double* env, const double* theta, int len) {
-  double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
-  for (int i = 0; i < len; ++i) {
-    const double c = std::cos(2 * kPi * theta[i]), s = std::sin(2 * kPi * theta[i]);
-    const double u = env[i] * c, v = env[i] * s;
-    qu += r[i] * u;
-    qv += r[i] * v;
-    uu += u * u;
-    vv += v * v;
-    uv += u * v;
-  }
+PhaseFit solve_phase(double qu, double qv, double uu, double vv, double uv) {
   PhaseFit f;
   double al = 0, be = 0;
   const double det = uu * vv - uv * uv;
@@ -192,6 +182,20 @@ PhaseFit fit_phase(const double* r, const double* env, const double* theta, int 
   f.a = std::hypot(al, be);
   f.phi = f.a > 0 ? wrap01(std::atan2(-be, al) / (2 * kPi)) : 0.0;
   return f;
+}
+
+PhaseFit fit_phase(const double* r, const double* env, const double* theta, int len) {
+  double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
+  for (int i = 0; i < len; ++i) {
+    const double c = std::cos(2 * kPi * theta[i]), s = std::sin(2 * kPi * theta[i]);
+    const double u = env[i] * c, v = env[i] * s;
+    qu += r[i] * u;
+    qv += r[i] * v;
+    uu += u * u;
+    vv += v * v;
+    uv += u * v;
+  }
+  return solve_phase(qu, qv, uu, vv, uv);
 }
 
 }  // namespace pinarray::planners

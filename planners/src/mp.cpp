@@ -565,6 +565,44 @@ void Mp1D::reset(const Eigen::VectorXd& residual) {
 MpMatch Mp1D::fit(double s, double p, double xi) const {
   const int N = impl_->N;
   const Span sp = gabor1d_span(s, p, N);
+  if (s < kInf && gauss_pi_radius(s) + 2 <= 0.5 * N && sp.len < N) {
+    // A local envelope (every module of the span within N / 2 of p) is G(u - p) on the unwrapped
+    // span u: the Gaussian and the carrier by
+    // recurrences (two products and one rotation per module instead of exp, fmod, cos and sin;
+    // the pursuit step calls this tens of times per atom). The carrier's phase is the raster
+    // index's, so it restarts where the span wraps.
+    const double* rr = impl_->r.data();
+    const double u0 = std::floor(p - gauss_pi_radius(s)) - 1;  // gabor1d_span's first module
+    const double a = kPi / (s * s), cut = 4.0 * s / 1.7724538509055159;
+    double d = u0 - p;
+    double g = std::exp(-a * d * d), rg = std::exp(-a * (2 * d + 1)), qg = std::exp(-2 * a);
+    int n = sp.n0;
+    cd z = std::polar(1.0, 2 * kPi * xi * n);
+    const cd rot = std::polar(1.0, 2 * kPi * xi);
+    double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
+    for (int i = 0; i < sp.len; ++i) {
+      const double e = std::abs(d) < cut ? g : 0.0;
+      const double u = e * z.real(), v = e * z.imag();
+      qu += rr[n] * u;
+      qv += rr[n] * v;
+      uu += u * u;
+      vv += v * v;
+      uv += u * v;
+      g *= rg;
+      rg *= qg;
+      d += 1;
+      z *= rot;
+      if (++n == N) {
+        n = 0;
+        z = 1.0;
+      }
+    }
+    const PhaseFit f = solve_phase(qu, qv, uu, vv, uv);
+    MpMatch m;
+    m.atom = {f.a, s, p, xi, f.phi};
+    m.energy = f.energy;
+    return m;
+  }
   thread_local std::vector<double> rr, ee, th;
   rr.resize(static_cast<size_t>(sp.len));
   ee.resize(static_cast<size_t>(sp.len));

@@ -10,7 +10,8 @@
 
 #include "pinarray/module_core.h"          // pa_core, pa_core_handle
 #include "pinarray/planners/dct.hpp"       // Dct
-#include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, ...
+#include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, fit_phase, ...
+#include "pinarray/planners/mp.hpp"        // Mp1D
 #include "pinarray/planners/plan_io.hpp"   // PlanService, to_lcm
 #include "pinarray/planners/planner.hpp"   // plan, messages_to
 #include "pinarray/planners/predict.hpp"   // Predictor
@@ -184,6 +185,32 @@ TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
     EXPECT_LT(w1, 8.0);
     EXPECT_LT(w2, 8.0);
     EXPECT_LT(w3, 8.0);
+  }
+}
+
+// The pursuit step's fit (recurrences for the envelope and carrier) against the atom's formula.
+TEST(Models, Mp1DFitMatchesTheAtomFormula) {
+  std::mt19937 g(11);
+  for (int N : {16, 96, 4096}) {
+    Eigen::VectorXd f(N);
+    for (int n = 0; n < N; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    const pp::Mp1D mp(f);
+    for (int it = 0; it < 200; ++it) {
+      const double s = std::exp2(static_cast<double>(g() % 1400) / 100.0 - 1.0);  // 0.5 .. 8192
+      const double p = static_cast<double>(g() % (100u * N)) / 100.0;
+      const double xi = static_cast<double>(g() % 5001) / 10000.0;
+      const pp::MpMatch m = mp.fit(s, p, xi);
+      std::vector<double> env(N), th(N);
+      for (int n = 0; n < N; ++n) {
+        env[static_cast<size_t>(n)] = pp::gabor1d_env(s, p, n, N);
+        th[static_cast<size_t>(n)] = xi * n;
+      }
+      const pp::PhaseFit ref = pp::fit_phase(f.data(), env.data(), th.data(), N);
+      EXPECT_NEAR(m.energy, ref.energy, 1e-9 * (1 + ref.energy)) << N << " " << s << " " << p;
+      // (Narrow atoms between modules fit amplitudes of 10^4 strokes and more from 10^-4 envelope
+      // values: ill-conditioned, both sums round differently at ~1e-9.)
+      EXPECT_NEAR(m.atom.a, ref.a, 1e-7 * (1 + ref.a)) << N << " " << s << " " << p;
+    }
   }
 }
 

@@ -59,5 +59,7 @@ struct PhaseFit {
   double a = 0, phi = 0, energy = 0;
 };
 PhaseFit fit_phase(const double* r, const double* env, const double* theta, int len);
+// The same from the sums: qu = <r, u>, qv = <r, v>, uu = |u|^2, vv = |v|^2, uv = <u, v>.
+PhaseFit solve_phase(double qu, double qv, double uu, double vv, double uv);
 
 }  // namespace pinarray::planners
