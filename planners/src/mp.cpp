@@ -366,61 +366,58 @@ struct Mp1D::Impl {
 void Mp1D::Impl::bank(Block& b) {
   const BlockGeo& G = *b.g;
   const int Lf = G.Lf, nb = G.nb, Lw = G.Lw, h = G.h;
-  thread_local std::vector<double> yr, yi, qr, qi, e;
-  const int M = N + Lw;  // rp[0, M) holds every sample a window reads
+  // Frame q reads modules (q - h + m) mod N, m < Lw: with y extended as ye[t] = y((t - h) mod N)
+  // every frame is one contiguous run ye[q .. q + Lw). (Lf divides N here, so the carrier's phase
+  // is the same for any representative of the module index.)
+  const int M = N + Lw - 1;
+  thread_local std::vector<double> yr, yi, qr, qi;
   yr.resize(static_cast<size_t>(M));
   yi.resize(static_cast<size_t>(M));
-  // Q(p) for frame p reads rp[n0(p) + m]: n0 = p - h + N for p < h, else p - h. Positions are laid
-  // out as q = 0 .. N - 1 with base(q) = q - h + (q < h ? N : 0); the two runs are contiguous.
-  qr.assign(static_cast<size_t>(N), 0.0);
-  qi.assign(static_cast<size_t>(N), 0.0);
-  e.resize(static_cast<size_t>(N));
+  constexpr int kq = 512;  // positions per pass: the accumulators and inputs stay in L1
+  qr.resize(kq);
+  qi.resize(kq);
   std::fill(b.bestE.begin(), b.bestE.end(), 0.0);
   std::fill(b.bestJ.begin(), b.bestJ.end(), 0);
-  const double* rr = rp.data();
+  const double* w = G.win.data();
   for (int j = 0; j < nb; ++j) {
-    double cs[8], sn[8];  // Lf <= 8 here
+    const bool real = (2 * j) % Lf == 0;  // carrier +-1: no imaginary part
+    double cs[8], sn[8];                  // Lf <= 8 here
     for (int k = 0; k < Lf; ++k) {
       const double ang = 2 * kPi * double((j * k) % Lf) / Lf;
       cs[k] = std::cos(ang);
       sn[k] = -std::sin(ang);
     }
-    for (int n0 = 0; n0 < M; n0 += Lf)
-      for (int k = 0; k < Lf && n0 + k < M; ++k) {
-        yr[static_cast<size_t>(n0 + k)] = rr[n0 + k] * cs[k];
-        yi[static_cast<size_t>(n0 + k)] = rr[n0 + k] * sn[k];
+    for (int t = 0, n = ((-h) % N + N) % N; t < M; ++t) {
+      const int k = n % Lf;
+      yr[static_cast<size_t>(t)] = r(n) * cs[k];
+      yi[static_cast<size_t>(t)] = r(n) * sn[k];
+      if (++n == N) n = 0;
+    }
+    for (int q0 = 0; q0 < N; q0 += kq) {
+      const int nq = std::min(kq, N - q0);
+      double* __restrict ar = qr.data();
+      double* __restrict ai = qi.data();
+      std::fill(ar, ar + nq, 0.0);
+      std::fill(ai, ai + nq, 0.0);
+      for (int m = 0; m < Lw; ++m) {
+        const double wm = w[m];
+        const double* __restrict y = yr.data() + q0 + m;
+        for (int q = 0; q < nq; ++q) ar[q] += wm * y[q];
+        if (!real) {
+          const double* __restrict z = yi.data() + q0 + m;
+          for (int q = 0; q < nq; ++q) ai[q] += wm * z[q];
+        }
       }
-    std::fill(qr.begin(), qr.end(), 0.0);
-    std::fill(qi.begin(), qi.end(), 0.0);
-    for (int m = 0; m < Lw; ++m) {
-      const double w = G.win[static_cast<size_t>(m)];
-      // q >= h: base q - h
-      const double* ar = yr.data() + m - h;
-      const double* ai = yi.data() + m - h;
-      for (int q = h; q < N; ++q) {
-        qr[static_cast<size_t>(q)] += w * ar[q];
-        qi[static_cast<size_t>(q)] += w * ai[q];
-      }
-      const double* br = yr.data() + N - h + m;
-      const double* bi = yi.data() + N - h + m;
-      for (int q = 0; q < h && q < N; ++q) {
-        qr[static_cast<size_t>(q)] += w * br[q];
-        qi[static_cast<size_t>(q)] += w * bi[q];
+      for (int q = 0; q < nq; ++q) {
+        const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(q0 + q)]) * nb + j;
+        const double qu = ar[q], qv = -ai[q];
+        const double e = G.A[c0] * qu * qu + G.B[c0] * qu * qv + G.C[c0] * qv * qv;
+        if (e > b.bestE[static_cast<size_t>(q0 + q)]) {
+          b.bestE[static_cast<size_t>(q0 + q)] = e;
+          b.bestJ[static_cast<size_t>(q0 + q)] = j;
+        }
       }
     }
-    cd* out = b.out->p;
-    for (int q = 0; q < N; ++q) {
-      const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(q)]) * nb + j;
-      const double qu = qr[static_cast<size_t>(q)], qv = -qi[static_cast<size_t>(q)];
-      e[static_cast<size_t>(q)] = G.A[c0] * qu * qu + G.B[c0] * qu * qv + G.C[c0] * qv * qv;
-      out[static_cast<size_t>(q) * nb + j] = {qr[static_cast<size_t>(q)],
-                                              qi[static_cast<size_t>(q)]};
-    }
-    for (int q = 0; q < N; ++q)
-      if (e[static_cast<size_t>(q)] > b.bestE[static_cast<size_t>(q)]) {
-        b.bestE[static_cast<size_t>(q)] = e[static_cast<size_t>(q)];
-        b.bestJ[static_cast<size_t>(q)] = j;
-      }
   }
 }
 
