@@ -33,13 +33,6 @@ def _lround(x):
     return int(math.floor(x + 0.5))
 
 
-def _window_len(s):
-    L = 1
-    while L < 2.0 * 4.0 * s / SQPI:
-        L *= 2
-    return L
-
-
 def dict1d(N, min_scale=0.5, hop=0.5, fold=2, bins=2.0, min_bins=1):
     """[(s, p, xi array)] of the 1-D dictionary (planners/src/mp.cpp, MpDictionary's defaults)."""
     out = []
@@ -65,7 +58,7 @@ def dict1d(N, min_scale=0.5, hop=0.5, fold=2, bins=2.0, min_bins=1):
     return out
 
 
-def _axis(s, extent, hop, fold):
+def _axis(s, extent, hop, bins_2d):
     if math.isinf(s):
         Lf = 1
         while Lf < extent:
@@ -73,20 +66,15 @@ def _axis(s, extent, hop, fold):
         if Lf < 16:
             Lf *= 2
         return [0.0], Lf
-    L = _window_len(s)
-    if L >= extent:
-        Lf = 1
-        while Lf < extent:
-            Lf *= 2
-        if Lf < 16:
-            Lf *= 2
-    else:
-        Lf = min(256, max(8, L // fold))
+    Lf = 8
+    while Lf < bins_2d * s:
+        Lf *= 2
+    Lf = min(256, Lf)
     step = max(1, _lround(hop * s))
     return [float(p) for p in range(0, extent, step)], Lf
 
 
-def dict2d(R, C, min_scale=0.5, hop=0.5, fold=2):
+def dict2d(R, C, min_scale=0.5, hop=0.5, bins_2d=4.0):
     """[(s, px, py, kx array, ky array)] of the 2-D dictionary."""
     out = []
     smax = max(min_scale, min(max(R, C) / 4.0, 8.0))
@@ -97,8 +85,8 @@ def dict2d(R, C, min_scale=0.5, hop=0.5, fold=2):
         s *= 2
     scales.append(math.inf)
     for s in scales:
-        px, Lfx = _axis(s, C, hop, fold)
-        py, Lfy = _axis(s, R, hop, fold)
+        px, Lfx = _axis(s, C, hop, bins_2d)
+        py, Lfy = _axis(s, R, hop, bins_2d)
         kx = np.arange(Lfx // 2 + 1) / Lfx
         ky = np.arange(Lfy) / Lfy
         ky = np.where(ky >= 0.5, ky - 1.0, ky)

@@ -46,10 +46,7 @@ struct Mp2D::Impl {
   std::map<std::pair<int, int>, std::unique_ptr<detail::R2C>> ffts;
 
   void make_axis(Axis& a, double s, int extent, double hop) {
-    int L = 1;
-    if (s < kInf)
-      while (L < 2.0 * gauss_pi_radius(s)) L *= 2;
-    if (!(s < kInf) || L >= extent) {
+    if (!(s < kInf)) {
       a.full = true;
       a.L = extent;
       a.Lf = 1;
@@ -57,9 +54,17 @@ struct Mp2D::Impl {
       if (a.Lf < 16) a.Lf *= 2;  // small arrays: twice the frequencies (zero padding)
       a.h = 0;
     } else {
-      a.L = L;
-      a.Lf = std::min(256, std::max(8, L / dict.fold));  // KX, KY are in 1/256 turn
-      a.h = L / 2;
+      // The window is the envelope's support |x - p| < 4 s / sqrt(pi) (clipped to the array), so
+      // an atom touches only the windows it overlaps; bins 1 / Lf apart, Lf the power of two
+      // >= max(bins_2d * s, 8), at most 256 (KX, KY are in 1/256 turn).
+      int h = std::max(0, static_cast<int>(std::ceil(gauss_pi_radius(s))) - 1);
+      while (gauss_pi(h + 1, s) > 0) ++h;
+      while (h > 0 && !(gauss_pi(h, s) > 0)) --h;
+      a.L = 2 * h + 1;
+      a.h = h;
+      a.Lf = 8;
+      while (a.Lf < dict.bins_2d * s) a.Lf *= 2;
+      a.Lf = std::min(256, a.Lf);
     }
     const int step = (s < kInf) ? std::max(1, static_cast<int>(std::lround(hop * s))) : extent;
     for (int p = 0; p < extent; p += step) a.pos.push_back(s < kInf ? p : 0);

@@ -20,8 +20,8 @@ namespace pinarray::planners {
 // around the raster makes a full-length block (Lf = N / fold when that is >= 16). Bins 1 / (2 s)
 // apart keep the 4x4 and 16x16 message counts of the earlier, 2x denser dictionary (bins
 // 1 / (4.5 s)) with half its atoms; positions one scale apart (hop 1) would halve them again but
-// lose OMP's 4x4 parabola (6 -> 12 messages to 20 %). 2-D (Mp2D): windows 2^ceil(log2(8 s /
-// sqrt(pi))) long per axis, frequencies the FFT bins of the window folded `fold` times.
+// lose OMP's 4x4 parabola (6 -> 12 messages to 20 %). 2-D (Mp2D): per axis the same support
+// window, clipped to the array, and bins j / Lf, Lf the power of two >= max(bins_2d * s, 8).
 struct MpDictionary {
   double min_scale = 0.5;
   double max_scale = 0.0;
@@ -29,6 +29,7 @@ struct MpDictionary {
   int fold = 2;
   double bins = 2.0;
   int min_bins = 1;
+  double bins_2d = 4.0;
   bool cosines = true;
 };
 
