@@ -82,19 +82,22 @@ def main():
     build, out_md = sys.argv[1], sys.argv[2]
     quick = "--quick" in sys.argv
     mt = "0.05" if quick else "0.2"
-    cx = cxx_bench(build, "BM_Dct2d|BM_Mp1dFirstTerm|BM_Mp2dFirstTerm|BM_MpNextTerm<(false|true), false>|BM_MpNextTerm<false, true>", mt)
+    cx = cxx_bench(build, "BM_Dct2d|BM_Mp1dFirstTerm|BM_Mp2dFirstTerm|BM_MpNextTerm", mt)
     lines = []
     P = lines.append
     P("# Planner benchmarks")
     P("")
     P(f"One session: `{' '.join(['python', 'planners/bench/bench_compare.py'] + sys.argv[1:])}` "
       f"({platform.machine()}, {os.cpu_count()} cores shared with other builds; numpy {np.__version__}, "
-      f"scipy {scipy.__version__}). C++ times are Google Benchmark CPU times (FFTW 3, measured plans for the DCT); "
-      "Python times are the best of 3 repeats (timeit) or one timed run for the slow NumPy MP.")
+      f"scipy {scipy.__version__}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} at the start). "
+      "C++ times are Google Benchmark CPU times (FFTW 3, measured plans for the DCT); "
+      "Python times are CPU times, the best of 3 repeats (timeit) or one timed run for the slow NumPy MP.")
     P("")
     P("## dct2d vs scipy.fft.dctn (type 2, unnormalized), one transform")
     P("")
-    P("| size | pinarray (FFTW REDFT10) | scipy.fft.dctn | ratio (ours / scipy) |")
+    P("pinarray: Makhoul's reordering, one FFTW real 2-D FFT (r2c), one twiddle pass.")
+    P("")
+    P("| size | pinarray | scipy.fft.dctn | ratio (ours / scipy) |")
     P("|---|---|---|---|")
     for n in (16, 64, 128, 256):
         x = rand_shape(n, n).reshape(n, n)
@@ -104,30 +107,30 @@ def main():
     P("")
     P("## mp and mp2d vs a straightforward NumPy MP over the same dictionary (matching step only)")
     P("")
-    P("First term: dictionary + all correlations + the best atom. Next term: match + subtract + the")
-    P("local update, averaged over a random shape's atoms (C++). All CPU times.")
+    P("First term: all correlations of a new shape + the best atom; the dictionary's tables for the array")
+    P("size are built once per process and cached (mp: 'cold' includes building them; FFTW plans stay")
+    P("cached like wisdom). Next term: match + subtract + the local update (only the frames the atom")
+    P("overlaps), averaged over a random shape's atoms. Pursuit: the same with the continuous refinement")
+    P("of each match. All CPU times.")
     P("")
-    P("| method | array | atoms | C++ first term | NumPy first term | speed-up | C++ next term | C++ terms/s | NumPy next term (= its first) | speed-up |")
-    P("|---|---|---|---|---|---|---|---|---|---|")
+    P("| method | array | atoms | C++ first term | (cold) | NumPy first term | speed-up | C++ next term | C++ terms/s | with pursuit: terms/s | NumPy next term (= its first) | speed-up |")
+    P("|---|---|---|---|---|---|---|---|---|---|---|---|")
     sizes = [4, 64, 128]
     for kind in ("mp", "mp2d"):
         for side in sizes:
             nf = None if side > (64 if kind == "mp" else 16) else naive_first_term(kind, side)  # NumPy: minutes
             first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
             nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
+            pur = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, true>/{side}"]
+            cold = cx.get(f"BM_Mp1dFirstTermCold/{side}") if kind == "mp" else None
             D = naive_mp.dict1d(side * side) if kind == "mp" else naive_mp.dict2d(side, side)
             atoms = sum(len(d[2]) for d in D) if kind == "mp" else sum(len(d[3]) * len(d[4]) for d in D)
             fmt = lambda t: "not run" if t is None else (f"{t:.2f} s" if t >= 1 else f"{t*1e3:.2f} ms" if t >= 1e-3 else f"{t*1e6:.0f} us")  # noqa: E731
             sp = lambda a, b: "-" if b is None else f"{b/a:.0f}x"  # noqa: E731
-            P(f"| {kind} | {side}x{side} | {atoms} | {fmt(first)} | {fmt(nf)} | {sp(first, nf)} | {fmt(nxt)} | "
-              f"{1/nxt:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
+            P(f"| {kind} | {side}x{side} | {atoms} | {fmt(first)} | {'-' if cold is None else fmt(cold)} | {fmt(nf)} | "
+              f"{sp(first, nf)} | {fmt(nxt)} | {1/nxt:.0f} | {1/pur:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
             print(lines[-1], flush=True)
     P("")
-    p1 = cx.get("BM_MpNextTerm<false, true>/64")
-    if p1:
-        P(f"With the pursuit step (continuous refinement) mp at 64x64 takes {p1*1e3:.2f} ms per term "
-          f"({1/p1:.0f} terms/s).")
-        P("")
     P("## Messages to reach 20 % and 5 % error (float64 / displayed)")
     P("")
     P("Default options (`pinarray-plan --shape S --size RxC --method ... --report json`), terms = number of")

@@ -30,10 +30,25 @@ static void BM_Dct2d(benchmark::State& st) {
 }
 BENCHMARK(BM_Dct2d)->Arg(16)->Arg(64)->Arg(128)->Arg(256)->Unit(benchmark::kMicrosecond);
 
+// First term of a new shape: correlations of the whole dictionary and the best atom (the
+// dictionary's tables for this size come from the process-wide cache after the first iteration).
 static void BM_Mp1dFirstTerm(benchmark::State& st) {
   const int side = static_cast<int>(st.range(0));
   const Eigen::VectorXd f = random_shape(side, side);
   for (auto _ : st) {
+    pp::Mp1D mp(f);
+    benchmark::DoNotOptimize(mp.match());
+  }
+}
+// The same with the dictionary's tables built inside the timing (a process's first shape of
+// this size; FFTW's plans stay cached, like wisdom).
+static void BM_Mp1dFirstTermCold(benchmark::State& st) {
+  const int side = static_cast<int>(st.range(0));
+  const Eigen::VectorXd f = random_shape(side, side);
+  for (auto _ : st) {
+    st.PauseTiming();
+    pp::Mp1D::drop_cached_layouts();
+    st.ResumeTiming();
     pp::Mp1D mp(f);
     benchmark::DoNotOptimize(mp.match());
   }
@@ -79,6 +94,7 @@ static void BM_MpNextTerm(benchmark::State& st) {
 }
 
 BENCHMARK(BM_Mp1dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Mp1dFirstTermCold)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Mp2dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)
     ->Arg(4)

@@ -265,11 +265,12 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
 
 // One layout per (N, dictionary), built once per process: a shape's first term then costs only
 // its correlations.
+using LayoutKey = std::tuple<int, double, double, double, int, double, int, bool>;
+std::map<LayoutKey, std::shared_ptr<const Layout>> cache;
+std::mutex mu;
+
 std::shared_ptr<const Layout> layout(int N, const MpDictionary& d) {
-  using Key = std::tuple<int, double, double, double, int, double, int, bool>;
-  static std::map<Key, std::shared_ptr<const Layout>> cache;
-  static std::mutex mu;
-  const Key k{N, d.min_scale, d.max_scale, d.hop, d.fold, d.bins, d.min_bins, d.cosines};
+  const LayoutKey k{N, d.min_scale, d.max_scale, d.hop, d.fold, d.bins, d.min_bins, d.cosines};
   {
     std::lock_guard<std::mutex> g(mu);
     auto it = cache.find(k);
@@ -542,6 +543,11 @@ Mp1D::Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict) : impl_(new 
 }
 
 Mp1D::~Mp1D() = default;
+
+void Mp1D::drop_cached_layouts() {
+  std::lock_guard<std::mutex> g(mu);
+  cache.clear();  // engines alive keep theirs (shared)
+}
 int Mp1D::size() const {
   return impl_->N;
 }

@@ -59,6 +59,9 @@ class Mp1D {
   void subtract(int n0, const double* delta, int len);
   void reset(const Eigen::VectorXd& residual);  // full recomputation
   const Eigen::VectorXd& residual() const;
+  // The dictionary's tables (windows, phase classes) are built once per (N, dictionary) and kept
+  // for the process; this drops them (the next engine builds its own again).
+  static void drop_cached_layouts();
 
  private:
   struct Impl;
