@@ -11,6 +11,7 @@
 #include <tuple>      // std::tuple
 
 #include "fftw_util.hpp"  // R2C, fftw_lock
+#include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp, QuantRun
 
 namespace pinarray::planners {
@@ -722,53 +723,29 @@ void Mp1D::subtract(int n0, const double* delta, int len) {
 
 namespace detail {
 
-Plan plan_mp(const Shape& s, const Options& o) {
-  Plan p;
-  p.method = Method::Mp;
-  p.rows = s.rows;
-  p.cols = s.cols;
-  const int N = s.size();
-  const int budget = term_budget(s, o);
-  std::vector<double> d;
+namespace {
 
-  // Float64 run: the paper's dashed line (its own atoms, no quantization).
-  {
-    Mp1D mp(s.f);
-    ErrorTrack ef(s.f);
-    p.errors.assign(1, ef.rel());
-    p.approx = Eigen::VectorXd::Zero(N);
-    for (int k = 0; k < budget; ++k) {
-      MpMatch m = mp.match();
-      if (o.pursuit) m = mp.refine(m);
-      if (m.energy <= 1e-24 * ef.f2) break;
-      const Span sp = gabor1d_span(m.atom.s, m.atom.p, N);
-      gabor1d_eval(m.atom, N, sp, d);
-      int n = sp.n0;
-      for (int i = 0; i < sp.len; ++i) {
-        const double old = mp.residual()(n);
-        ef.change(old, old - d[static_cast<size_t>(i)]);
-        p.approx(n) += d[static_cast<size_t>(i)];
-        if (++n == N) n = 0;
-      }
-      mp.subtract(sp.n0, d.data(), sp.len);
-      p.errors.push_back(ef.f2 > 0 ? mp.residual().norm() / std::sqrt(ef.f2) : 0.0);
-      p.float_terms.push_back(
-          {PA_K_T_GABOR1D, {m.atom.a, m.atom.s, m.atom.p, m.atom.xi, m.atom.phi}});
-    }
+// mp's parts of the greedy loop (greedy.hpp).
+struct Mp1DEngine {
+  Mp1D mp;
+  int N;
+  explicit Mp1DEngine(const Shape& s) : mp(s.f), N(s.size()) {}
+  MpMatch match() const { return mp.match(); }
+  MpMatch refine(const MpMatch& m) const { return mp.refine(m); }
+  static double energy(const MpMatch& m) { return m.energy; }
+  Support eval(const MpMatch& m, std::vector<double>& d) const {
+    const Span sp = gabor1d_span(m.atom.s, m.atom.p, N);
+    gabor1d_eval(m.atom, N, sp, d);
+    return Support::range(sp.n0, sp.len, N);
   }
-
-  // Quantized run: the residual is what the modules will show, so every atom also corrects the
-  // rounding of the earlier ones.
-  QuantRun q(s, p);
-  Mp1D mp(s.f);
-  ErrorTrack eq(s.f);
-  std::vector<double> rhu;
-  std::vector<int32_t> c;
-  for (int k = 0; k < budget && !q.done(o); ++k) {
-    MpMatch m = mp.match();
-    if (o.pursuit) m = mp.refine(m);
-    if (m.energy <= 0) break;
-    pa_msg msg = gabor1d_fields(m.atom, N);
+  void subtract(const Support& sp, const double* d) { mp.subtract(sp.n0, d, sp.len); }
+  const Eigen::VectorXd& residual() const { return mp.residual(); }
+  FloatTerm term(const MpMatch& m) const {
+    return {PA_K_T_GABOR1D, {m.atom.a, m.atom.s, m.atom.p, m.atom.xi, m.atom.phi}};
+  }
+  bool quantize(const MpMatch& m, const QuantRun& q, pa_msg& msg, Support& out,
+                std::vector<int32_t>& c) const {
+    msg = gabor1d_fields(m.atom, N);
     const Gabor1D gq = gabor1d_decoded(msg, N);
     // The envelope support as the module computes it (positions rounded): one module more each
     // side.
@@ -777,40 +754,38 @@ Plan plan_mp(const Shape& s, const Options& o) {
       sp.n0 -= 1;
       sp.len = std::min(N, sp.len + 2);
     }
-    rhu.resize(static_cast<size_t>(sp.len));
-    for (int i = 0, n = ((sp.n0 % N) + N) % N; i < sp.len; ++i, n = (n + 1) % N)
-      rhu[static_cast<size_t>(i)] = q.residual_hu(n);
-    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& out) {
-      q.pred.eval_range(mm, sp.n0, sp.len, out);
+    out = Support::range(sp.n0, sp.len, N);
+    thread_local std::vector<double> rhu;
+    residual_hu(q, out, rhu);
+    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& o) {
+      q.pred.eval_range(mm, sp.n0, sp.len, o);
     };
     // Phase: the float atom's, or re-fitted for the quantized scale, position and frequency
     // (near 0 and 1/2 turn per module the phase is ill-conditioned): keep whichever the modules'
     // exact contribution fits better.
-    {
-      Gabor1D g2 = gq;
-      g2.phi = mp.fit(gq.s, gq.p, gq.xi).atom.phi;
-      pa_msg alt = msg;
-      alt.f[PA_T_GABOR1D_PHI] = gabor1d_fields(g2, N).f[PA_T_GABOR1D_PHI];
-      std::vector<int32_t> c2;
-      fit_amplitude(msg, PA_T_GABOR1D_A, rhu, eval, c);
-      fit_amplitude(alt, PA_T_GABOR1D_A, rhu, eval, c2);
-      if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
-        msg = alt;
-        c.swap(c2);
-      }
+    Gabor1D g2 = gq;
+    g2.phi = mp.fit(gq.s, gq.p, gq.xi).atom.phi;
+    pa_msg alt = msg;
+    alt.f[PA_T_GABOR1D_PHI] = gabor1d_fields(g2, N).f[PA_T_GABOR1D_PHI];
+    std::vector<int32_t> c2;
+    fit_amplitude(msg, PA_T_GABOR1D_A, rhu, eval, c);
+    fit_amplitude(alt, PA_T_GABOR1D_A, rhu, eval, c2);
+    if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
+      msg = alt;
+      c.swap(c2);
     }
-    if (msg.f[PA_T_GABOR1D_A] == 0) break;  // nothing left that a frame can express here
-    d.resize(static_cast<size_t>(sp.len));
-    for (int i = 0, n = ((sp.n0 % N) + N) % N; i < sp.len; ++i, n = (n + 1) % N) {
-      d[static_cast<size_t>(i)] = c[static_cast<size_t>(i)] / double(PA_HU_PER_STROKE);
-      const double old = mp.residual()(n);
-      eq.change(old, old - d[static_cast<size_t>(i)]);
-    }
-    mp.subtract(sp.n0, d.data(), sp.len);
-    q.push_range(msg, sp.n0, c, eq.f2 > 0 ? mp.residual().norm() / std::sqrt(eq.f2) : 0.0);
+    return msg.f[PA_T_GABOR1D_A] != 0;  // else nothing left that a frame can express here
   }
-  p.displayed_hu = q.pred.acc();
-  align_curves(p);
+};
+
+}  // namespace
+
+Plan plan_mp(const Shape& s, const Options& o) {
+  Plan p;
+  p.method = Method::Mp;
+  p.rows = s.rows;
+  p.cols = s.cols;
+  greedy_plan<Mp1DEngine>(s, o, p);
   return p;
 }
 

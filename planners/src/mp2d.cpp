@@ -5,6 +5,7 @@
 #include <complex>    // std::complex
 
 #include "fftw_util.hpp"  // R2C
+#include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp2d, QuantRun
 #include "pinarray/planners/mp.hpp"
 
@@ -326,48 +327,30 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
 
 namespace detail {
 
-Plan plan_mp2d(const Shape& s, const Options& o) {
-  Plan p;
-  p.method = Method::Mp2d;
-  p.rows = s.rows;
-  p.cols = s.cols;
-  const int N = s.size();
-  const int budget = term_budget(s, o);
-  std::vector<double> d;
-  {
-    Mp2D mp(s.f, s.rows, s.cols);
-    ErrorTrack ef(s.f);
-    p.errors.assign(1, ef.rel());
-    p.approx = Eigen::VectorXd::Zero(N);
-    for (int k = 0; k < budget; ++k) {
-      Mp2DMatch m = mp.match();
-      if (o.pursuit) m = mp.refine(m);
-      if (m.energy <= 1e-24 * ef.f2) break;
-      const Rect rc = gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, s.rows, s.cols);
-      gabor2d_eval(m.atom, rc, d);
-      for (int j = 0; j < rc.h; ++j)
-        for (int i = 0; i < rc.w; ++i) {
-          const int n = (rc.y0 + j) * s.cols + rc.x0 + i;
-          const double v = d[static_cast<size_t>(j * rc.w + i)], old = mp.residual()(n);
-          ef.change(old, old - v);
-          p.approx(n) += v;
-        }
-      mp.subtract(rc, d.data());
-      p.errors.push_back(ef.f2 > 0 ? mp.residual().norm() / std::sqrt(ef.f2) : 0.0);
-      const Gabor2D& g = m.atom;
-      p.float_terms.push_back({PA_K_T_GABOR2D, {g.a, g.s, g.px, g.py, g.kx, g.ky, g.phi}});
-    }
+namespace {
+
+// mp2d's parts of the greedy loop (greedy.hpp).
+struct Mp2DEngine {
+  Mp2D mp;
+  int rows, cols;
+  explicit Mp2DEngine(const Shape& s) : mp(s.f, s.rows, s.cols), rows(s.rows), cols(s.cols) {}
+  Mp2DMatch match() const { return mp.match(); }
+  Mp2DMatch refine(const Mp2DMatch& m) const { return mp.refine(m); }
+  static double energy(const Mp2DMatch& m) { return m.energy; }
+  Support eval(const Mp2DMatch& m, std::vector<double>& d) const {
+    const Rect rc = gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, rows, cols);
+    gabor2d_eval(m.atom, rc, d);
+    return Support::rect(rc, cols);
   }
-  QuantRun q(s, p);
-  Mp2D mp(s.f, s.rows, s.cols);
-  ErrorTrack eq(s.f);
-  std::vector<double> rhu;
-  std::vector<int32_t> c;
-  for (int k = 0; k < budget && !q.done(o); ++k) {
-    Mp2DMatch m = mp.match();
-    if (o.pursuit) m = mp.refine(m);
-    if (m.energy <= 0) break;
-    pa_msg msg = gabor2d_fields(m.atom);
+  void subtract(const Support& sp, const double* d) { mp.subtract(sp.rc, d); }
+  const Eigen::VectorXd& residual() const { return mp.residual(); }
+  FloatTerm term(const Mp2DMatch& m) const {
+    const Gabor2D& g = m.atom;
+    return {PA_K_T_GABOR2D, {g.a, g.s, g.px, g.py, g.kx, g.ky, g.phi}};
+  }
+  bool quantize(const Mp2DMatch& m, const QuantRun& q, pa_msg& msg, Support& out,
+                std::vector<int32_t>& c) const {
+    msg = gabor2d_fields(m.atom);
     const Gabor2D gq = gabor2d_decoded(msg);
     Gabor2D g2 = gq;
     g2.phi = mp.fit(gq.s, gq.px, gq.py, gq.kx, gq.ky).atom.phi;
@@ -377,44 +360,36 @@ Plan plan_mp2d(const Shape& s, const Options& o) {
       // kx was folded or clamped (x Nyquist is not expressible): only the re-fitted phase fits.
       msg = alt;
     }
-    Rect rc = gabor2d_rect(gq.s, gq.px, gq.py, s.rows, s.cols);
-    rc = {std::max(0, rc.x0 - 1), std::max(0, rc.y0 - 1), 0, 0};
-    {
-      const Rect r0 = gabor2d_rect(gq.s, gq.px, gq.py, s.rows, s.cols);
-      rc.w = std::min(s.cols, r0.x0 + r0.w + 1) - rc.x0;
-      rc.h = std::min(s.rows, r0.y0 + r0.h + 1) - rc.y0;
-    }
-    rhu.resize(static_cast<size_t>(rc.w * rc.h));
-    for (int j = 0; j < rc.h; ++j)
-      for (int i = 0; i < rc.w; ++i)
-        rhu[static_cast<size_t>(j * rc.w + i)] = q.residual_hu((rc.y0 + j) * s.cols + rc.x0 + i);
-    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& out) {
-      q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, out);
+    // The support as the modules compute it (positions rounded): one module more each side.
+    const Rect r0 = gabor2d_rect(gq.s, gq.px, gq.py, rows, cols);
+    Rect rc{std::max(0, r0.x0 - 1), std::max(0, r0.y0 - 1), 0, 0};
+    rc.w = std::min(cols, r0.x0 + r0.w + 1) - rc.x0;
+    rc.h = std::min(rows, r0.y0 + r0.h + 1) - rc.y0;
+    out = Support::rect(rc, cols);
+    thread_local std::vector<double> rhu;
+    residual_hu(q, out, rhu);
+    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& o) {
+      q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, o);
     };
-    {
-      std::vector<int32_t> c2;
-      fit_amplitude(msg, PA_T_GABOR2D_A, rhu, eval, c);
-      fit_amplitude(alt, PA_T_GABOR2D_A, rhu, eval, c2);
-      if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
-        msg = alt;
-        c.swap(c2);
-      }
+    std::vector<int32_t> c2;
+    fit_amplitude(msg, PA_T_GABOR2D_A, rhu, eval, c);
+    fit_amplitude(alt, PA_T_GABOR2D_A, rhu, eval, c2);
+    if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
+      msg = alt;
+      c.swap(c2);
     }
-    if (msg.f[PA_T_GABOR2D_A] == 0) break;
-    d.resize(c.size());
-    for (int j = 0; j < rc.h; ++j)
-      for (int i = 0; i < rc.w; ++i) {
-        const size_t at = static_cast<size_t>(j * rc.w + i);
-        d[at] = c[at] / double(PA_HU_PER_STROKE);
-        const double old = mp.residual()((rc.y0 + j) * s.cols + rc.x0 + i);
-        eq.change(old, old - d[at]);
-      }
-    mp.subtract(rc, d.data());
-    q.push_rect(msg, rc.x0, rc.y0, rc.w, rc.h, c,
-                eq.f2 > 0 ? mp.residual().norm() / std::sqrt(eq.f2) : 0.0);
+    return msg.f[PA_T_GABOR2D_A] != 0;
   }
-  p.displayed_hu = q.pred.acc();
-  align_curves(p);
+};
+
+}  // namespace
+
+Plan plan_mp2d(const Shape& s, const Options& o) {
+  Plan p;
+  p.method = Method::Mp2d;
+  p.rows = s.rows;
+  p.cols = s.cols;
+  greedy_plan<Mp2DEngine>(s, o, p);
   return p;
 }
 

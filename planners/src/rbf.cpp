@@ -3,6 +3,7 @@
 #include <algorithm>  // std::clamp
 #include <cmath>      // std::exp2
 
+#include "greedy.hpp"    // greedy_plan, Support
 #include "internal.hpp"  // plan_rbf, QuantRun
 #include "pinarray/planners/gabor.hpp"
 
@@ -101,6 +102,43 @@ class RbfSearch {
   std::vector<double> sig;
 };
 
+// rbf's parts of the greedy loop (greedy.hpp).
+struct RbfEngine {
+  RbfSearch rs;
+  explicit RbfEngine(const Shape& s) : rs(s.f, s.rows, s.cols) {}
+  RbfFit match() const { return rs.match(); }
+  RbfFit refine(const RbfFit& f) const { return rs.refine(f); }
+  static double energy(const RbfFit& f) { return f.energy; }
+  Support eval(const RbfFit& f, std::vector<double>& d) const {
+    const Rect rc = rbf_rect(f.g.sigma, f.g.dx, f.g.dy, rs.R, rs.C);
+    rbf_eval(f.g, rc, d);
+    return Support::rect(rc, rs.C);
+  }
+  void subtract(const Support& sp, const double* d) {
+    sp.each([&](size_t i, int n) { rs.r(n) -= d[i]; });
+  }
+  const Eigen::VectorXd& residual() const { return rs.r; }
+  FloatTerm term(const RbfFit& f) const { return {PA_K_T_RBF, {f.g.a, f.g.sigma, f.g.dx, f.g.dy}}; }
+  bool quantize(const RbfFit& f, const QuantRun& q, pa_msg& msg, Support& out,
+                std::vector<int32_t>& c) const {
+    msg = rbf_fields(f.g);
+    const Rbf gq = rbf_decoded(msg);
+    // The support as the modules compute it (centre rounded): one module more each side.
+    const Rect r0 = rbf_rect(gq.sigma, gq.dx, gq.dy, rs.R, rs.C);
+    Rect rc{std::max(0, r0.x0 - 1), std::max(0, r0.y0 - 1), 0, 0};
+    rc.w = std::min(rs.C, r0.x0 + r0.w + 1) - rc.x0;
+    rc.h = std::min(rs.R, r0.y0 + r0.h + 1) - rc.y0;
+    out = Support::rect(rc, rs.C);
+    thread_local std::vector<double> rhu;
+    residual_hu(q, out, rhu);
+    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& o) {
+      q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, o);
+    };
+    fit_amplitude(msg, PA_T_RBF_A, rhu, eval, c);
+    return msg.f[PA_T_RBF_A] != 0;
+  }
+};
+
 }  // namespace
 
 Plan plan_rbf(const Shape& s, const Options& o) {
@@ -108,67 +146,7 @@ Plan plan_rbf(const Shape& s, const Options& o) {
   p.method = Method::Rbf;
   p.rows = s.rows;
   p.cols = s.cols;
-  const int N = s.size();
-  const int budget = term_budget(s, o);
-  std::vector<double> d;
-  {
-    RbfSearch rs(s.f, s.rows, s.cols);
-    ErrorTrack ef(s.f);
-    p.errors.assign(1, ef.rel());
-    p.approx = Eigen::VectorXd::Zero(N);
-    for (int k = 0; k < budget; ++k) {
-      RbfFit f = rs.match();
-      if (o.pursuit) f = rs.refine(f);
-      if (f.energy <= 1e-24 * ef.f2) break;
-      const Rect rc = rbf_rect(f.g.sigma, f.g.dx, f.g.dy, s.rows, s.cols);
-      rbf_eval(f.g, rc, d);
-      for (int j = 0; j < rc.h; ++j)
-        for (int i = 0; i < rc.w; ++i) {
-          const int n = (rc.y0 + j) * s.cols + rc.x0 + i;
-          const double v = d[static_cast<size_t>(j * rc.w + i)];
-          ef.change(rs.r(n), rs.r(n) - v);
-          rs.r(n) -= v;
-          p.approx(n) += v;
-        }
-      p.errors.push_back(ef.f2 > 0 ? rs.r.norm() / std::sqrt(ef.f2) : 0.0);
-      p.float_terms.push_back({PA_K_T_RBF, {f.g.a, f.g.sigma, f.g.dx, f.g.dy}});
-    }
-  }
-  QuantRun q(s, p);
-  RbfSearch rs(s.f, s.rows, s.cols);
-  ErrorTrack eq(s.f);
-  std::vector<double> rhu;
-  std::vector<int32_t> c;
-  for (int k = 0; k < budget && !q.done(o); ++k) {
-    RbfFit f = rs.match();
-    if (o.pursuit) f = rs.refine(f);
-    if (f.energy <= 0) break;
-    pa_msg msg = rbf_fields(f.g);
-    const Rbf gq = rbf_decoded(msg);
-    const Rect r0 = rbf_rect(gq.sigma, gq.dx, gq.dy, s.rows, s.cols);
-    Rect rc{std::max(0, r0.x0 - 1), std::max(0, r0.y0 - 1), 0, 0};
-    rc.w = std::min(s.cols, r0.x0 + r0.w + 1) - rc.x0;
-    rc.h = std::min(s.rows, r0.y0 + r0.h + 1) - rc.y0;
-    rhu.resize(static_cast<size_t>(rc.w * rc.h));
-    for (int j = 0; j < rc.h; ++j)
-      for (int i = 0; i < rc.w; ++i)
-        rhu[static_cast<size_t>(j * rc.w + i)] = q.residual_hu((rc.y0 + j) * s.cols + rc.x0 + i);
-    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& out) {
-      q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, out);
-    };
-    fit_amplitude(msg, PA_T_RBF_A, rhu, eval, c);
-    if (msg.f[PA_T_RBF_A] == 0) break;
-    for (int j = 0; j < rc.h; ++j)
-      for (int i = 0; i < rc.w; ++i) {
-        const int n = (rc.y0 + j) * s.cols + rc.x0 + i;
-        const double v = c[static_cast<size_t>(j * rc.w + i)] / double(PA_HU_PER_STROKE);
-        eq.change(rs.r(n), rs.r(n) - v);
-        rs.r(n) -= v;
-      }
-    q.push_rect(msg, rc.x0, rc.y0, rc.w, rc.h, c, eq.f2 > 0 ? rs.r.norm() / std::sqrt(eq.f2) : 0.0);
-  }
-  p.displayed_hu = q.pred.acc();
-  align_curves(p);
+  greedy_plan<RbfEngine>(s, o, p);
   return p;
 }
 
