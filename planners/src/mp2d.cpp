@@ -117,55 +117,59 @@ struct Mp2D::Impl {
     }
   }
 
-  std::map<int, std::vector<cd>> tw;  // e^{-2 pi i k / L}, k < L, per transform length
-  const std::vector<cd>& twiddles(int L) {
-    auto& t = tw[L];
-    if (t.empty())
-      for (int k = 0; k < L; ++k) t.push_back(std::polar(1.0, -2 * kPi * k / L));
-    return t;
-  }
-
   void window(Block& b, int ix, int iy) {
     const Axis &ax = b.ax, &ay = b.ay;
     const int Lfx = ax.Lf, Lfy = ay.Lf, ncx = Lfx / 2 + 1;
     const int x0 = ax.o0[static_cast<size_t>(ix)], y0 = ay.o0[static_cast<size_t>(iy)];
     const auto& gx = ax.g[static_cast<size_t>(ix)];
     const auto& gy = ay.g[static_cast<size_t>(iy)];
+    // Folded by the array index (x mod Lfx, y mod Lfy): bin (jx, jy) of the FFT is then the
+    // correlation itself, no twiddle per bin.
     double* in = b.fft->in;
     std::fill(in, in + Lfx * Lfy, 0.0);
-    for (int my = 0; my < ay.L; ++my) {
+    const int kx0 = ((x0 % Lfx) + Lfx) % Lfx;
+    for (int my = 0, ky = ((y0 % Lfy) + Lfy) % Lfy; my < ay.L;
+         ++my, ky = ky + 1 == Lfy ? 0 : ky + 1) {
       const int y = y0 + my;
       const double wy = gy[static_cast<size_t>(my)];
       if (wy == 0 || y < 0 || y >= rows) continue;
-      double* row = in + (my % Lfy) * Lfx;
+      double* row = in + ky * Lfx;
       const double* rr = r.data() + y * cols;
-      for (int mx = 0; mx < ax.L; ++mx) {
+      for (int mx = 0, kx = kx0; mx < ax.L; ++mx, kx = kx + 1 == Lfx ? 0 : kx + 1) {
         const int x = x0 + mx;
         const double wx = gx[static_cast<size_t>(mx)];
         if (wx == 0 || x < 0 || x >= cols) continue;
-        row[mx % Lfx] += rr[x] * wx * wy;
+        row[kx] += rr[x] * wx * wy;
       }
     }
     b.fft->run();
     const double S0 = ax.S[static_cast<size_t>(ix)] * ay.S[static_cast<size_t>(iy)];
     const auto& Zx = ax.Z[static_cast<size_t>(ix)];
     const auto& Zy = ay.Z[static_cast<size_t>(iy)];
-    const int sx = ((x0 % Lfx) + Lfx) % Lfx, sy = ((y0 % Lfy) + Lfy) % Lfy;
     double best = 0;
     int bj = 0;
-    const std::vector<cd>& twx = twiddles(Lfx);
-    const std::vector<cd>& twy = twiddles(Lfy);
+    const double tiny = 1e-12 * S0 * S0;
     for (int jy = 0; jy < Lfy; ++jy) {
-      const cd ry = twy[static_cast<size_t>((jy * sy) % Lfy)];
       const cd zy = Zy[static_cast<size_t>(jy)];  // Z[j] is already at frequency 2 j / Lf
       const cd* X = b.fft->out + jy * ncx;
       for (int jx = 0; jx < ncx; ++jx) {
-        const cd Q = twx[static_cast<size_t>((jx * sx) % Lfx)] * ry * X[jx];
+        // pair_energy2 without its division: e > best <=> num > best det (det > 0).
+        const double qu = X[jx].real(), qv = -X[jx].imag();
         const cd Z = Zx[static_cast<size_t>(jx)] * zy;
-        const double e = pair_energy2(Q.real(), -Q.imag(), S0, Z);
-        if (e > best) {
-          best = e;
-          bj = jy * ncx + jx;
+        const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
+        const double det = uu * vv - uv * uv;
+        if (det > tiny) {
+          const double num = vv * qu * qu - 2.0 * uv * qu * qv + uu * qv * qv;
+          if (num > best * det) {
+            best = num / det;
+            bj = jy * ncx + jx;
+          }
+        } else {
+          const double e = pair_energy2(qu, qv, S0, Z);
+          if (e > best) {
+            best = e;
+            bj = jy * ncx + jx;
+          }
         }
       }
     }
