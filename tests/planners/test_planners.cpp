@@ -214,6 +214,30 @@ TEST(Models, Mp1DFitMatchesTheAtomFormula) {
   }
 }
 
+// The local updates (only the frames an atom overlaps, wrapping at the raster's end) leave the
+// engine where a fresh one on the same residual would be.
+TEST(Models, Mp1DLocalUpdatesEqualAFreshEngine) {
+  std::mt19937 g(13);
+  for (int N : {35, 96, 1024, 4096}) {
+    Eigen::VectorXd f(N);
+    for (int n = 0; n < N; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    pp::Mp1D mp(f);
+    std::vector<double> d;
+    for (int k = 0; k < 40; ++k) {
+      const pp::MpMatch m = mp.match();
+      const pp::Mp1D fresh(mp.residual());
+      const pp::MpMatch m2 = fresh.match();
+      ASSERT_NEAR(m.energy, m2.energy, 1e-9 * m2.energy) << N << " term " << k;
+      // Alternate narrow and wide atoms, and some across the raster's end.
+      pp::MpMatch a = m;
+      if (k % 3 == 1) a = mp.fit(std::exp2(static_cast<double>(g() % 8)), N - 2.0, 0.1);
+      const pp::Span sp = pp::gabor1d_span(a.atom.s, a.atom.p, N);
+      pp::gabor1d_eval(a.atom, N, sp, d);
+      mp.subtract(sp.n0, d.data(), sp.len);
+    }
+  }
+}
+
 TEST(Codes, EnvelopeAndWidthCodesRoundTrip) {
   for (int32_t w = 1; w < 4096; ++w) EXPECT_EQ(pp::gabor1d_w(pp::gabor1d_scale(w, 16), 16), w);
   for (int32_t w = 1; w < 256; ++w) EXPECT_EQ(pp::gabor2d_w(pp::gabor2d_scale(w)), w);
