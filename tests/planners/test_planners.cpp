@@ -238,6 +238,25 @@ TEST(Models, Mp1DLocalUpdatesEqualAFreshEngine) {
   }
 }
 
+TEST(Models, Mp2DLocalUpdatesEqualAFreshEngine) {
+  std::mt19937 g(17);
+  for (auto sz : {std::pair<int, int>{5, 7}, {16, 16}, {24, 40}}) {
+    const int R = sz.first, C = sz.second;
+    Eigen::VectorXd f(R * C);
+    for (int n = 0; n < R * C; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    pp::Mp2D mp(f, R, C);
+    std::vector<double> d;
+    for (int k = 0; k < 25; ++k) {
+      const pp::Mp2DMatch m = mp.match();
+      const pp::Mp2D fresh(mp.residual(), R, C);
+      ASSERT_NEAR(m.energy, fresh.match().energy, 1e-9 * m.energy) << R << "x" << C << " " << k;
+      const pp::Rect rc = pp::gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, R, C);
+      pp::gabor2d_eval(m.atom, rc, d);
+      mp.subtract(rc, d.data());
+    }
+  }
+}
+
 TEST(Codes, EnvelopeAndWidthCodesRoundTrip) {
   for (int32_t w = 1; w < 4096; ++w) EXPECT_EQ(pp::gabor1d_w(pp::gabor1d_scale(w, 16), 16), w);
   for (int32_t w = 1; w < 256; ++w) EXPECT_EQ(pp::gabor2d_w(pp::gabor2d_scale(w)), w);
