@@ -5,6 +5,7 @@
 #include <complex>    // std::complex
 
 #include "fftw_util.hpp"  // R2C
+#include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp2d, QuantRun
 #include "pinarray/planners/mp.hpp"
 
@@ -46,10 +47,7 @@ struct Mp2D::Impl {
   std::map<std::pair<int, int>, std::unique_ptr<detail::R2C>> ffts;
 
   void make_axis(Axis& a, double s, int extent, double hop) {
-    int L = 1;
-    if (s < kInf)
-      while (L < 2.0 * gauss_pi_radius(s)) L *= 2;
-    if (!(s < kInf) || L >= extent) {
+    if (!(s < kInf)) {
       a.full = true;
       a.L = extent;
       a.Lf = 1;
@@ -57,9 +55,17 @@ struct Mp2D::Impl {
       if (a.Lf < 16) a.Lf *= 2;  // small arrays: twice the frequencies (zero padding)
       a.h = 0;
     } else {
-      a.L = L;
-      a.Lf = std::min(256, std::max(8, L / dict.fold));  // KX, KY are in 1/256 turn
-      a.h = L / 2;
+      // The window is the envelope's support |x - p| < 4 s / sqrt(pi) (clipped to the array), so
+      // an atom touches only the windows it overlaps; bins 1 / Lf apart, Lf the power of two
+      // >= max(bins_2d * s, 8), at most 256 (KX, KY are in 1/256 turn).
+      int h = std::max(0, static_cast<int>(std::ceil(gauss_pi_radius(s))) - 1);
+      while (gauss_pi(h + 1, s) > 0) ++h;
+      while (h > 0 && !(gauss_pi(h, s) > 0)) --h;
+      a.L = 2 * h + 1;
+      a.h = h;
+      a.Lf = 8;
+      while (a.Lf < dict.bins_2d * s) a.Lf *= 2;
+      a.Lf = std::min(256, a.Lf);
     }
     const int step = (s < kInf) ? std::max(1, static_cast<int>(std::lround(hop * s))) : extent;
     for (int p = 0; p < extent; p += step) a.pos.push_back(s < kInf ? p : 0);
@@ -111,55 +117,59 @@ struct Mp2D::Impl {
     }
   }
 
-  std::map<int, std::vector<cd>> tw;  // e^{-2 pi i k / L}, k < L, per transform length
-  const std::vector<cd>& twiddles(int L) {
-    auto& t = tw[L];
-    if (t.empty())
-      for (int k = 0; k < L; ++k) t.push_back(std::polar(1.0, -2 * kPi * k / L));
-    return t;
-  }
-
   void window(Block& b, int ix, int iy) {
     const Axis &ax = b.ax, &ay = b.ay;
     const int Lfx = ax.Lf, Lfy = ay.Lf, ncx = Lfx / 2 + 1;
     const int x0 = ax.o0[static_cast<size_t>(ix)], y0 = ay.o0[static_cast<size_t>(iy)];
     const auto& gx = ax.g[static_cast<size_t>(ix)];
     const auto& gy = ay.g[static_cast<size_t>(iy)];
+    // Folded by the array index (x mod Lfx, y mod Lfy): bin (jx, jy) of the FFT is then the
+    // correlation itself, no twiddle per bin.
     double* in = b.fft->in;
     std::fill(in, in + Lfx * Lfy, 0.0);
-    for (int my = 0; my < ay.L; ++my) {
+    const int kx0 = ((x0 % Lfx) + Lfx) % Lfx;
+    for (int my = 0, ky = ((y0 % Lfy) + Lfy) % Lfy; my < ay.L;
+         ++my, ky = ky + 1 == Lfy ? 0 : ky + 1) {
       const int y = y0 + my;
       const double wy = gy[static_cast<size_t>(my)];
       if (wy == 0 || y < 0 || y >= rows) continue;
-      double* row = in + (my % Lfy) * Lfx;
+      double* row = in + ky * Lfx;
       const double* rr = r.data() + y * cols;
-      for (int mx = 0; mx < ax.L; ++mx) {
+      for (int mx = 0, kx = kx0; mx < ax.L; ++mx, kx = kx + 1 == Lfx ? 0 : kx + 1) {
         const int x = x0 + mx;
         const double wx = gx[static_cast<size_t>(mx)];
         if (wx == 0 || x < 0 || x >= cols) continue;
-        row[mx % Lfx] += rr[x] * wx * wy;
+        row[kx] += rr[x] * wx * wy;
       }
     }
     b.fft->run();
     const double S0 = ax.S[static_cast<size_t>(ix)] * ay.S[static_cast<size_t>(iy)];
     const auto& Zx = ax.Z[static_cast<size_t>(ix)];
     const auto& Zy = ay.Z[static_cast<size_t>(iy)];
-    const int sx = ((x0 % Lfx) + Lfx) % Lfx, sy = ((y0 % Lfy) + Lfy) % Lfy;
     double best = 0;
     int bj = 0;
-    const std::vector<cd>& twx = twiddles(Lfx);
-    const std::vector<cd>& twy = twiddles(Lfy);
+    const double tiny = 1e-12 * S0 * S0;
     for (int jy = 0; jy < Lfy; ++jy) {
-      const cd ry = twy[static_cast<size_t>((jy * sy) % Lfy)];
       const cd zy = Zy[static_cast<size_t>(jy)];  // Z[j] is already at frequency 2 j / Lf
       const cd* X = b.fft->out + jy * ncx;
       for (int jx = 0; jx < ncx; ++jx) {
-        const cd Q = twx[static_cast<size_t>((jx * sx) % Lfx)] * ry * X[jx];
+        // pair_energy2 without its division: e > best <=> num > best det (det > 0).
+        const double qu = X[jx].real(), qv = -X[jx].imag();
         const cd Z = Zx[static_cast<size_t>(jx)] * zy;
-        const double e = pair_energy2(Q.real(), -Q.imag(), S0, Z);
-        if (e > best) {
-          best = e;
-          bj = jy * ncx + jx;
+        const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
+        const double det = uu * vv - uv * uv;
+        if (det > tiny) {
+          const double num = vv * qu * qu - 2.0 * uv * qu * qv + uu * qv * qv;
+          if (num > best * det) {
+            best = num / det;
+            bj = jy * ncx + jx;
+          }
+        } else {
+          const double e = pair_energy2(qu, qv, S0, Z);
+          if (e > best) {
+            best = e;
+            bj = jy * ncx + jx;
+          }
         }
       }
     }
@@ -321,48 +331,30 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
 
 namespace detail {
 
-Plan plan_mp2d(const Shape& s, const Options& o) {
-  Plan p;
-  p.method = Method::Mp2d;
-  p.rows = s.rows;
-  p.cols = s.cols;
-  const int N = s.size();
-  const int budget = term_budget(s, o);
-  std::vector<double> d;
-  {
-    Mp2D mp(s.f, s.rows, s.cols);
-    ErrorTrack ef(s.f);
-    p.errors.assign(1, ef.rel());
-    p.approx = Eigen::VectorXd::Zero(N);
-    for (int k = 0; k < budget; ++k) {
-      Mp2DMatch m = mp.match();
-      if (o.pursuit) m = mp.refine(m);
-      if (m.energy <= 1e-24 * ef.f2) break;
-      const Rect rc = gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, s.rows, s.cols);
-      gabor2d_eval(m.atom, rc, d);
-      for (int j = 0; j < rc.h; ++j)
-        for (int i = 0; i < rc.w; ++i) {
-          const int n = (rc.y0 + j) * s.cols + rc.x0 + i;
-          const double v = d[static_cast<size_t>(j * rc.w + i)], old = mp.residual()(n);
-          ef.change(old, old - v);
-          p.approx(n) += v;
-        }
-      mp.subtract(rc, d.data());
-      p.errors.push_back(ef.f2 > 0 ? mp.residual().norm() / std::sqrt(ef.f2) : 0.0);
-      const Gabor2D& g = m.atom;
-      p.float_terms.push_back({PA_K_T_GABOR2D, {g.a, g.s, g.px, g.py, g.kx, g.ky, g.phi}});
-    }
+namespace {
+
+// mp2d's parts of the greedy loop (greedy.hpp).
+struct Mp2DEngine {
+  Mp2D mp;
+  int rows, cols;
+  explicit Mp2DEngine(const Shape& s) : mp(s.f, s.rows, s.cols), rows(s.rows), cols(s.cols) {}
+  Mp2DMatch match() const { return mp.match(); }
+  Mp2DMatch refine(const Mp2DMatch& m) const { return mp.refine(m); }
+  static double energy(const Mp2DMatch& m) { return m.energy; }
+  Support eval(const Mp2DMatch& m, std::vector<double>& d) const {
+    const Rect rc = gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, rows, cols);
+    gabor2d_eval(m.atom, rc, d);
+    return Support::rect(rc, cols);
   }
-  QuantRun q(s, p);
-  Mp2D mp(s.f, s.rows, s.cols);
-  ErrorTrack eq(s.f);
-  std::vector<double> rhu;
-  std::vector<int32_t> c;
-  for (int k = 0; k < budget && !q.done(o); ++k) {
-    Mp2DMatch m = mp.match();
-    if (o.pursuit) m = mp.refine(m);
-    if (m.energy <= 0) break;
-    pa_msg msg = gabor2d_fields(m.atom);
+  void subtract(const Support& sp, const double* d) { mp.subtract(sp.rc, d); }
+  const Eigen::VectorXd& residual() const { return mp.residual(); }
+  FloatTerm term(const Mp2DMatch& m) const {
+    const Gabor2D& g = m.atom;
+    return {PA_K_T_GABOR2D, {g.a, g.s, g.px, g.py, g.kx, g.ky, g.phi}};
+  }
+  bool quantize(const Mp2DMatch& m, const QuantRun& q, pa_msg& msg, Support& out,
+                std::vector<int32_t>& c) const {
+    msg = gabor2d_fields(m.atom);
     const Gabor2D gq = gabor2d_decoded(msg);
     Gabor2D g2 = gq;
     g2.phi = mp.fit(gq.s, gq.px, gq.py, gq.kx, gq.ky).atom.phi;
@@ -372,44 +364,36 @@ Plan plan_mp2d(const Shape& s, const Options& o) {
       // kx was folded or clamped (x Nyquist is not expressible): only the re-fitted phase fits.
       msg = alt;
     }
-    Rect rc = gabor2d_rect(gq.s, gq.px, gq.py, s.rows, s.cols);
-    rc = {std::max(0, rc.x0 - 1), std::max(0, rc.y0 - 1), 0, 0};
-    {
-      const Rect r0 = gabor2d_rect(gq.s, gq.px, gq.py, s.rows, s.cols);
-      rc.w = std::min(s.cols, r0.x0 + r0.w + 1) - rc.x0;
-      rc.h = std::min(s.rows, r0.y0 + r0.h + 1) - rc.y0;
-    }
-    rhu.resize(static_cast<size_t>(rc.w * rc.h));
-    for (int j = 0; j < rc.h; ++j)
-      for (int i = 0; i < rc.w; ++i)
-        rhu[static_cast<size_t>(j * rc.w + i)] = q.residual_hu((rc.y0 + j) * s.cols + rc.x0 + i);
-    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& out) {
-      q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, out);
+    // The support as the modules compute it (positions rounded): one module more each side.
+    const Rect r0 = gabor2d_rect(gq.s, gq.px, gq.py, rows, cols);
+    Rect rc{std::max(0, r0.x0 - 1), std::max(0, r0.y0 - 1), 0, 0};
+    rc.w = std::min(cols, r0.x0 + r0.w + 1) - rc.x0;
+    rc.h = std::min(rows, r0.y0 + r0.h + 1) - rc.y0;
+    out = Support::rect(rc, cols);
+    thread_local std::vector<double> rhu;
+    residual_hu(q, out, rhu);
+    const EvalFn eval = [&](const pa_msg& mm, std::vector<int32_t>& o) {
+      q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, o);
     };
-    {
-      std::vector<int32_t> c2;
-      fit_amplitude(msg, PA_T_GABOR2D_A, rhu, eval, c);
-      fit_amplitude(alt, PA_T_GABOR2D_A, rhu, eval, c2);
-      if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
-        msg = alt;
-        c.swap(c2);
-      }
+    std::vector<int32_t> c2;
+    fit_amplitude(msg, PA_T_GABOR2D_A, rhu, eval, c);
+    fit_amplitude(alt, PA_T_GABOR2D_A, rhu, eval, c2);
+    if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
+      msg = alt;
+      c.swap(c2);
     }
-    if (msg.f[PA_T_GABOR2D_A] == 0) break;
-    d.resize(c.size());
-    for (int j = 0; j < rc.h; ++j)
-      for (int i = 0; i < rc.w; ++i) {
-        const size_t at = static_cast<size_t>(j * rc.w + i);
-        d[at] = c[at] / double(PA_HU_PER_STROKE);
-        const double old = mp.residual()((rc.y0 + j) * s.cols + rc.x0 + i);
-        eq.change(old, old - d[at]);
-      }
-    mp.subtract(rc, d.data());
-    q.push_rect(msg, rc.x0, rc.y0, rc.w, rc.h, c,
-                eq.f2 > 0 ? mp.residual().norm() / std::sqrt(eq.f2) : 0.0);
+    return msg.f[PA_T_GABOR2D_A] != 0;
   }
-  p.displayed_hu = q.pred.acc();
-  align_curves(p);
+};
+
+}  // namespace
+
+Plan plan_mp2d(const Shape& s, const Options& o) {
+  Plan p;
+  p.method = Method::Mp2d;
+  p.rows = s.rows;
+  p.cols = s.cols;
+  greedy_plan<Mp2DEngine>(s, o, p);
   return p;
 }
 

@@ -9,7 +9,9 @@
 #include <thread>  // std::thread
 
 #include "pinarray/module_core.h"          // pa_core, pa_core_handle
-#include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, ...
+#include "pinarray/planners/dct.hpp"       // Dct
+#include "pinarray/planners/gabor.hpp"     // gabor1d_decoded, fit_phase, ...
+#include "pinarray/planners/mp.hpp"        // Mp1D
 #include "pinarray/planners/plan_io.hpp"   // PlanService, to_lcm
 #include "pinarray/planners/planner.hpp"   // plan, messages_to
 #include "pinarray/planners/predict.hpp"   // Predictor
@@ -186,6 +188,75 @@ TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
   }
 }
 
+// The pursuit step's fit (recurrences for the envelope and carrier) against the atom's formula.
+TEST(Models, Mp1DFitMatchesTheAtomFormula) {
+  std::mt19937 g(11);
+  for (int N : {16, 96, 4096}) {
+    Eigen::VectorXd f(N);
+    for (int n = 0; n < N; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    const pp::Mp1D mp(f);
+    for (int it = 0; it < 200; ++it) {
+      const double s = std::exp2(static_cast<double>(g() % 1400) / 100.0 - 1.0);  // 0.5 .. 8192
+      const double p = static_cast<double>(g() % (100u * N)) / 100.0;
+      const double xi = static_cast<double>(g() % 5001) / 10000.0;
+      const pp::MpMatch m = mp.fit(s, p, xi);
+      std::vector<double> env(N), th(N);
+      for (int n = 0; n < N; ++n) {
+        env[static_cast<size_t>(n)] = pp::gabor1d_env(s, p, n, N);
+        th[static_cast<size_t>(n)] = xi * n;
+      }
+      const pp::PhaseFit ref = pp::fit_phase(f.data(), env.data(), th.data(), N);
+      EXPECT_NEAR(m.energy, ref.energy, 1e-9 * (1 + ref.energy)) << N << " " << s << " " << p;
+      // (Narrow atoms between modules fit amplitudes of 10^4 strokes and more from 10^-4 envelope
+      // values: ill-conditioned, both sums round differently at ~1e-9.)
+      EXPECT_NEAR(m.atom.a, ref.a, 1e-7 * (1 + ref.a)) << N << " " << s << " " << p;
+    }
+  }
+}
+
+// The local updates (only the frames an atom overlaps, wrapping at the raster's end) leave the
+// engine where a fresh one on the same residual would be.
+TEST(Models, Mp1DLocalUpdatesEqualAFreshEngine) {
+  std::mt19937 g(13);
+  for (int N : {35, 96, 1024, 4096}) {
+    Eigen::VectorXd f(N);
+    for (int n = 0; n < N; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    pp::Mp1D mp(f);
+    std::vector<double> d;
+    for (int k = 0; k < 40; ++k) {
+      const pp::MpMatch m = mp.match();
+      const pp::Mp1D fresh(mp.residual());
+      const pp::MpMatch m2 = fresh.match();
+      ASSERT_NEAR(m.energy, m2.energy, 1e-9 * m2.energy) << N << " term " << k;
+      // Alternate narrow and wide atoms, and some across the raster's end.
+      pp::MpMatch a = m;
+      if (k % 3 == 1) a = mp.fit(std::exp2(static_cast<double>(g() % 8)), N - 2.0, 0.1);
+      const pp::Span sp = pp::gabor1d_span(a.atom.s, a.atom.p, N);
+      pp::gabor1d_eval(a.atom, N, sp, d);
+      mp.subtract(sp.n0, d.data(), sp.len);
+    }
+  }
+}
+
+TEST(Models, Mp2DLocalUpdatesEqualAFreshEngine) {
+  std::mt19937 g(17);
+  for (auto sz : {std::pair<int, int>{5, 7}, {16, 16}, {24, 40}}) {
+    const int R = sz.first, C = sz.second;
+    Eigen::VectorXd f(R * C);
+    for (int n = 0; n < R * C; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    pp::Mp2D mp(f, R, C);
+    std::vector<double> d;
+    for (int k = 0; k < 25; ++k) {
+      const pp::Mp2DMatch m = mp.match();
+      const pp::Mp2D fresh(mp.residual(), R, C);
+      ASSERT_NEAR(m.energy, fresh.match().energy, 1e-9 * m.energy) << R << "x" << C << " " << k;
+      const pp::Rect rc = pp::gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, R, C);
+      pp::gabor2d_eval(m.atom, rc, d);
+      mp.subtract(rc, d.data());
+    }
+  }
+}
+
 TEST(Codes, EnvelopeAndWidthCodesRoundTrip) {
   for (int32_t w = 1; w < 4096; ++w) EXPECT_EQ(pp::gabor1d_w(pp::gabor1d_scale(w, 16), 16), w);
   for (int32_t w = 1; w < 256; ++w) EXPECT_EQ(pp::gabor2d_w(pp::gabor2d_scale(w)), w);
@@ -193,6 +264,35 @@ TEST(Codes, EnvelopeAndWidthCodesRoundTrip) {
   EXPECT_EQ(pp::gabor1d_w(pp::kInf, 16), 0);
   EXPECT_EQ(pp::amp_raw(0.5), 8192);
   EXPECT_EQ(pp::amp_raw(5.0), 32767);
+}
+
+// --- The DCT-II transforms against their definition -------------------------------------------
+
+TEST(Dct, TwoDMatchesTheDirectSumAtEvenOddAndFlatSizes) {
+  std::mt19937 g(5);
+  for (auto sz : {std::pair<int, int>{4, 4}, {5, 7}, {8, 3}, {1, 6}, {6, 1}, {2, 2}, {16, 12}}) {
+    const int R = sz.first, C = sz.second;
+    Eigen::VectorXd x(R * C), y(R * C), y1(R * C);
+    for (int i = 0; i < R * C; ++i) x(i) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+    pp::Dct(R, C, true).forward(x.data(), y.data());
+    pp::Dct(R, C, false).forward(x.data(), y1.data());
+    for (int v = 0; v < R; ++v)
+      for (int u = 0; u < C; ++u) {
+        double ref = 0;
+        for (int yy = 0; yy < R; ++yy)
+          for (int xx = 0; xx < C; ++xx)
+            ref += 4.0 * x(yy * C + xx) * std::cos(pp::kPi * u * (2 * xx + 1) / (2.0 * C)) *
+                   std::cos(pp::kPi * v * (2 * yy + 1) / (2.0 * R));
+        EXPECT_NEAR(y(v * C + u), ref, 1e-10 * R * C)
+            << R << "x" << C << " (" << u << "," << v << ")";
+      }
+    for (int t = 0; t < R * C; ++t) {
+      double ref = 0;
+      for (int n = 0; n < R * C; ++n)
+        ref += 2.0 * x(n) * std::cos(pp::kPi * t * (2 * n + 1) / (2.0 * R * C));
+      EXPECT_NEAR(y1(t), ref, 1e-10 * R * C);
+    }
+  }
 }
 
 // --- The traveling wave ----------------------------------------------------------------------

@@ -11,17 +11,25 @@
 
 namespace pinarray::planners {
 
-// The discrete dictionary of the matching step. Scales s = min_scale * 2^j up to max_scale
-// (0: a quarter of the array, at most 64 modules in 1-D and 8 in 2-D), plus the pure cosines (no
-// envelope). A window of scale s is 2^ceil(log2(8 s / sqrt(pi))) long, the smallest power of two
-// that holds the whole envelope; positions are max(1, round(hop * s)) apart; frequencies are the
-// FFT bins of the window folded `fold` times (fold 1: bins 1/L, fold 2: 2/L ...), so every atom's
-// frequency field is exact.
+// The discrete dictionary of the matching step, organised as MPTK's: one block per scale
+// s = min_scale * 2^j up to max_scale (0: a quarter of the array, at most 64 modules in 1-D and 8
+// in 2-D), plus the pure cosines (no envelope). Positions are max(1, round(hop * s)) apart.
+// 1-D (Mp1D): a block is a short-time Fourier transform whose window is the envelope's support
+// (|n - p| < 4 s / sqrt(pi)); its frequencies are the bins j / Lf, Lf the power of two
+// >= max(bins * s, min_bins), so every atom's frequency field is exact; an envelope reaching
+// around the raster makes a full-length block (Lf = N / fold when that is >= 16). Bins 1 / (2 s)
+// apart keep the 4x4 and 16x16 message counts of the earlier, 2x denser dictionary (bins
+// 1 / (4.5 s)) with half its atoms; positions one scale apart (hop 1) would halve them again but
+// lose OMP's 4x4 parabola (6 -> 12 messages to 20 %). 2-D (Mp2D): per axis the same support
+// window, clipped to the array, and bins j / Lf, Lf the power of two >= max(bins_2d * s, 8).
 struct MpDictionary {
   double min_scale = 0.5;
   double max_scale = 0.0;
   double hop = 0.5;
   int fold = 2;
+  double bins = 2.0;
+  int min_bins = 1;
+  double bins_2d = 4.0;
   bool cosines = true;
 };
 
@@ -51,6 +59,9 @@ class Mp1D {
   void subtract(int n0, const double* delta, int len);
   void reset(const Eigen::VectorXd& residual);  // full recomputation
   const Eigen::VectorXd& residual() const;
+  // The dictionary's tables (windows, phase classes) are built once per (N, dictionary) and kept
+  // for the process; this drops them (the next engine builds its own again).
+  static void drop_cached_layouts();
 
  private:
   struct Impl;
