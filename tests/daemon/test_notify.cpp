@@ -103,7 +103,10 @@ TEST(Notify, ReadyWatchdogAndStall) {
   EXPECT_GE(count(first, "WATCHDOG=1"), 4) << "pings at about half of 200 ms";
 
   kill(rig.pid(), SIGUSR1);  // test hook: stall the sending thread
-  rig.collect(0.2);          // pings already on their way
+  // Pings already on their way: the main loop sees the signal, the idle sending thread leaves
+  // its 100 ms wait into the stall, the watchdog saw its last progress up to 100 ms before;
+  // on a loaded host that is more than 0.2 s.
+  rig.collect(0.4);
   const auto stalled = rig.collect(0.8);
   EXPECT_EQ(count(stalled, "WATCHDOG=1"), 0) << "a stalled scheduler must not ping";
 

@@ -35,7 +35,9 @@ int main(int argc, char** argv) {
                  "pinarrayd per bus, one plan with a shared start, real time")
       ->check(CLI::IsMember({"sim", "daemons"}));
   app.add_option("--pinarrayd", o.pinarrayd, "daemons: the pinarrayd binary");
-  app.add_flag("--daemons-realtime", o.daemons_realtime, "daemons: SCHED_FIFO in every daemon");
+  bool daemons_no_rt = false;
+  app.add_flag("--daemons-no-realtime", daemons_no_rt,
+               "daemons: no SCHED_FIFO in the daemons (they catch up after misses)");
   app.add_flag("--scale", scale,
                "wave up to 4,096 modules over up to 38 buses (sequential while tau < 0.8 T)");
   app.add_option("--cycles", o.cycles, "binary: 0 -> 1 -> 0 refresh cycles per point");
@@ -58,6 +60,7 @@ int main(int argc, char** argv) {
                                   : SendMethod::Sequential);
   }
   o.backend = backend == "daemons" ? Backend::Daemons : Backend::InProcess;
+  if (daemons_no_rt) o.daemons_realtime = false;
   o.methods = ms;
   const Progress prog = [&](const std::string& what, int done, int total) {
     if (!quiet) std::fprintf(stderr, "[%3d/%3d] %s\n", done, total, what.c_str());

@@ -31,8 +31,11 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
   if (o_.n < 1 || o_.n > o_.rows * o_.cols || o_.max_per_bus < 1 || o_.max_per_bus > 127)
     throw std::runtime_error("fleet: n must be 1..rows*cols, max_per_bus 1..127");
   if (o_.pinarrayd.empty()) o_.pinarrayd = default_pinarrayd();
-  // A port of our own: parallel tests and other LCM users do not hear each other.
-  url_ = "udpm://239.255.76.67:" + std::to_string(21000 + getpid() % 20000) + "?ttl=0";
+  // A port of our own: parallel tests and other LCM users do not hear each other. A 2 MB
+  // socket buffer per daemon: a plan of 4,096 items is 135 kB of fragments that 38 receivers
+  // must each take whole while the host is busy (the OS default, 208 kB here, drops some).
+  url_ = "udpm://239.255.76.67:" + std::to_string(21000 + getpid() % 20000) +
+         "?ttl=0&recv_buf_size=2097152";
   lcm_ = std::make_unique<lcm::LCM>(url_);
   if (!lcm_->good()) throw std::runtime_error("fleet: LCM could not start on " + url_);
   const int buses = (o_.n + o_.max_per_bus - 1) / o_.max_per_bus;

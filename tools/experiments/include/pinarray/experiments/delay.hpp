@@ -52,8 +52,8 @@ struct DelayOptions {
   int64_t bitrate = 1000000;
   uint64_t seed = 1;
   Backend backend = Backend::InProcess;
-  std::string pinarrayd;          // Daemons: the binary (empty: this build's, else from PATH)
-  bool daemons_realtime = false;  // Daemons: SCHED_FIFO in each (tens of daemons, two cores)
+  std::string pinarrayd;         // Daemons: the binary (empty: this build's, else from PATH)
+  bool daemons_realtime = true;  // Daemons: SCHED_FIFO in each when permitted
 };
 
 struct DelayPoint {

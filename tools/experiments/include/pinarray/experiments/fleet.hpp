@@ -24,7 +24,9 @@ struct FleetOptions {
   int max_per_bus = 110;   // a new bus (and daemon) every max_per_bus modules
   int64_t bitrate = 1000000;
   double t_msg_s = 0.005;
-  bool realtime = false;           // SCHED_FIFO in every daemon (tens of them share the cores)
+  // SCHED_FIFO in every daemon when permitted (as a deployed daemon runs): without it, on a
+  // loaded host, a daemon's LATCH can leave tens of ms late.
+  bool realtime = true;
   std::string pinarrayd;           // empty: default_pinarrayd()
   std::string channel = "FLEET_";  // prefix: <channel>PLAN shared, <channel>B<k>_ per daemon
   double start_timeout_s = 30;
