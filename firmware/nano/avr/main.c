@@ -1,9 +1,11 @@
 /* Nano module firmware: wires the MCP2515, encoder, DRV8871, timer and EEPROM to pa_module. */
 /*
- * Receive path: the INT0 interrupt (mcp2515.c) only copies frames from the MCP2515 into a RAM
- * ring, with interrupts enabled (the encoder and the timer must not wait). The main loop takes
- * them from the ring and hands each to pa_module_rx() -> pa_core_handle() (decode, evaluate,
- * accumulate), a batch at a time so the control tick still runs on a saturated bus. Control
+ * Receive path: the INT0 interrupt (mcp2515.c) copies frames from the MCP2515, with interrupts
+ * enabled (the encoder and the timer must not wait). A term frame that finds the RAM ring empty
+ * is evaluated and accumulated right there (pa_mcp_on_term: no main-loop pickup); every other
+ * frame, and a term behind one, goes into the ring, and the main loop hands each to
+ * pa_core_handle() (decode, evaluate, accumulate), a batch at a time so the control tick still
+ * runs on a saturated bus. Control
  * path (every 16 ms): snapshot (pa_module_sync), PID and the rest in pa_module_tick(), then
  * drive the motor and send what it asked for.
  */
@@ -49,6 +51,16 @@ static void rx_frames(void) {
     PINC = _BV(PA_TRACE_FRAME_BIT); /* writing PINx toggles: one edge per accumulated frame */
     pa_mcp_rx_pop();
   }
+}
+
+/* A term taken in the receive interrupt (mcp2515.c, only while the ring is empty, so in bus
+ * order with the ring's frames). While the ring is empty the main loop does not touch the
+ * core's accumulator, display and counters; the control side reads them only in
+ * pa_module_sync(), with interrupts off (below). A term never sets PA_ACT_MOTOR: e-stops and
+ * every other frame still go through the ring to rx_frames(). */
+void pa_mcp_on_term(const pa_frame* fr) {
+  g_mod.pending |= pa_core_handle(&g_mod.core, fr);
+  PINC = _BV(PA_TRACE_FRAME_BIT);
 }
 
 /* A factory id for a blank EEPROM: FNV-1a over the signature row's serial bytes 0x0E..0x17
@@ -123,7 +135,9 @@ int main(void) {
     }
     in.enc = pa_enc_count();
     in.lo_hit = pa_enc_take_lo_hit(&in.lo_hit_enc);
-    pa_module_sync(&g_mod); /* the receive side runs in this loop too: nothing to lock */
+    cli(); /* terms are accumulated in the receive interrupt too: one consistent snapshot */
+    pa_module_sync(&g_mod);
+    sei();
     pa_module_tick(&g_mod, &in, &out);
     pa_motor_set(out.pwm, out.brake);
     if (out.refilter) {

@@ -85,6 +85,7 @@ static inline __attribute__((always_inline)) void spi_wait(void) {
 /* READ RX BUFFER from SIDH (0x90 RXB0, 0x94 RXB1): SIDH, SIDL, EID8, EID0, DLC, D0..D7. All
  * eight data bytes are read whatever the DLC: fixed straight-line code, and 8 is what every
  * term frame carries. Raising CS clears the buffer's RXnIF. */
+#if defined(PA_SPI_POLLED)
 static inline __attribute__((always_inline)) void read_rx(uint8_t instr, uint8_t* p) {
   pa_spi_select();
   SPDR = instr;
@@ -114,6 +115,92 @@ static inline __attribute__((always_inline)) uint8_t read_status(void) {
   pa_spi_deselect();
   return SPDR;
 }
+#else
+/*
+ * Cycle-timed drain (default; -DPA_SPI_POLLED builds the SPIF-polled one above). At F_CPU/2
+ * a byte is on the wire 16 cycles after its SPDR write. Here every SPDR write comes exactly
+ * 18 cycles after the previous one (the byte's 16 cycles plus 2 of margin) and the received
+ * byte is read on cycle 17, after the transfer ended: no SPIF poll, 18 cycles a byte where the
+ * poll took ~20. It cannot collide (write SPDR during a transfer, WCOL): the spacing is fixed
+ * straight-line code (each step below counts 18 cycles: std 2, rjmp .+0 2, nop/in/out 1),
+ * and the only thing that can change it is an interrupt (the drain runs with interrupts
+ * enabled), which only makes a gap longer: the byte stays in SPDR until the next write. The
+ * last byte is taken with the SPIF poll, which also clears SPIF (SPSR read, then SPDR), so
+ * the polled transfers of the main loop never see a stale flag. Checked in simavr: the
+ * harness counts SPDR writes during a transfer (simavr.cycles and every stream fail on one).
+ */
+#define D2 "rjmp .+0\n\t"
+#define D14 D2 D2 D2 D2 D2 D2 D2
+#define D16 D14 D2
+#define NEXT "in %[t], %[spdr]\n\tout %[spdr], __zero_reg__\n\t" /* cycles 17, 18 */
+#define KEEP(d) "std %a[p]+" #d ", %[t]\n\t" D14 NEXT            /* the last byte to p[d] */
+static inline __attribute__((always_inline)) void read_rx(uint8_t instr, uint8_t* p) {
+  uint8_t t;
+  pa_spi_select();
+  __asm__ volatile("out %[spdr], %[ins]\n\t"                  /* instruction */
+                   D16 "nop\n\tout %[spdr], __zero_reg__\n\t" /* SIDH */
+                   D16 NEXT                                   /* SIDL; t = SIDH */
+                       KEEP(11)                               /* EID8; SIDH stored, t = SIDL */
+                   KEEP(12)                                   /* EID0 */
+                   D16 NEXT                                   /* DLC */
+                       D16 NEXT                               /* D0; t = DLC */
+                           KEEP(2) KEEP(3) KEEP(4) KEEP(5) KEEP(6) KEEP(7)
+                               KEEP(8) /* D1 .. D7; t = D6 */
+                   "std %a[p]+9, %[t]\n\t"
+                   "1: in %[t], %[spsr]\n\t"
+                   "sbrs %[t], %[spif]\n\t"
+                   "rjmp 1b\n\t"
+                   "in %[t], %[spdr]\n\t"
+                   "std %a[p]+10, %[t]"
+                   : [t] "=&r"(t)
+                   : [p] "b"(p), [ins] "r"(instr), [spdr] "I"(_SFR_IO_ADDR(SPDR)),
+                     [spsr] "I"(_SFR_IO_ADDR(SPSR)), [spif] "I"(SPIF)
+                   : "memory");
+  pa_spi_deselect();
+}
+
+static inline __attribute__((always_inline)) uint8_t read_status(void) {
+  uint8_t t;
+  pa_spi_select();
+  __asm__ volatile("out %[spdr], %[ins]\n\t" D16
+                   "nop\n\tout %[spdr], __zero_reg__\n\t"
+                   "1: in %[t], %[spsr]\n\t"
+                   "sbrs %[t], %[spif]\n\t"
+                   "rjmp 1b\n\t"
+                   "in %[t], %[spdr]"
+                   : [t] "=&r"(t)
+                   : [ins] "r"((uint8_t)MCP_READ_STATUS), [spdr] "I"(_SFR_IO_ADDR(SPDR)),
+                     [spsr] "I"(_SFR_IO_ADDR(SPSR)), [spif] "I"(SPIF)
+                   : "memory");
+  pa_spi_deselect();
+  return t;
+}
+#undef D2
+#undef D14
+#undef D16
+#undef NEXT
+#undef KEEP
+#endif
+
+/* A term frame (function code TERM, standard data frame, DLC 8) goes to pa_mcp_on_term()
+ * right here, while the ring is empty: with an older frame still waiting in the ring it takes
+ * its place behind it, so every frame reaches the core in bus order. 1: taken. */
+static inline __attribute__((always_inline)) uint8_t take_term(uint8_t h, pa_mcp_slot* s) {
+#if defined(PA_RX_TERMS_IN_MAIN)
+  (void)h;
+  (void)s;
+  return 0;
+#else
+  uint8_t sidh = s->b[SLOT_SIDH], sidl = s->b[SLOT_SIDL];
+  if (h != rx_tail || (uint8_t)(sidh & 0xF0u) != (uint8_t)(PA_FC_TERM << 4) || (sidl & 0x18u) ||
+      s->b[SLOT_DLC] != 8u) {
+    return 0;
+  }
+  s->fr.id = (uint16_t)(((uint16_t)sidh << 3) | (uint8_t)(sidl >> 5));
+  pa_mcp_on_term(&s->fr);
+  return 1;
+#endif
+}
 
 /* Copy frames from the chip until INT is high or the ring lacks room for two. */
 static inline __attribute__((always_inline)) void drain(void) {
@@ -128,12 +215,12 @@ static inline __attribute__((always_inline)) void drain(void) {
     if (st & MCP_RX0IF) {
       read_rx(MCP_READ_RXB0, ring[h & RING_MASK].b);
       BARRIER();
-      rx_head = ++h;
+      if (!take_term(h, &ring[h & RING_MASK])) rx_head = ++h;
     }
     if (st & MCP_RX1IF) {
       read_rx(MCP_READ_RXB1, ring[h & RING_MASK].b);
       BARRIER();
-      rx_head = ++h;
+      if (!take_term(h, &ring[h & RING_MASK])) rx_head = ++h;
     }
     fill = (uint8_t)(h - rx_tail);
     if (fill > pa_mcp_rx_hwm) pa_mcp_rx_hwm = fill;

@@ -101,6 +101,11 @@ static inline const pa_frame* pa_mcp_rx_peek(void) {
   }
 }
 
+/* A term frame taken in the receive interrupt (the ring empty, see mcp2515.c): evaluate and
+ * accumulate it now. Defined by the application (main.c); runs with interrupts enabled and
+ * the SPI bus held by the drain. */
+void pa_mcp_on_term(const pa_frame* fr);
+
 /* From the main loop: serve frames whose edge was swallowed while the bus was locked. */
 void pa_mcp_poll(void);
 /* Reprogram the filters (node id changed): config mode, filters, normal mode. */

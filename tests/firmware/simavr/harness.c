@@ -47,11 +47,21 @@ static avr_cycle_count_t spi_done(avr_t* avr, avr_cycle_count_t when, void* para
   return 0;
 }
 
+/* SPDR writes while a transfer is still on the wire (the AVR's WCOL: the byte is lost on real
+ * silicon). The timed drain must never cause one; the tests check h_spi_collisions() == 0. */
+static uint32_t spi_wcol;
+static avr_cycle_count_t spi_busy_until;
+uint32_t h_spi_collisions(void) {
+  return spi_wcol;
+}
+
 static void spi_write(avr_t* avr, avr_io_addr_t addr, uint8_t v, void* param) {
   static const uint8_t div[4] = {4, 16, 64, 128};
   avr_spi_t* p = (avr_spi_t*)param;
   uint32_t d = div[avr->data[p->r_spcr] & 3];
   if (avr_regbit_get(avr, p->spr[2])) d >>= 1; /* SPI2X */
+  if (avr->cycle < spi_busy_until) ++spi_wcol;
+  spi_busy_until = avr->cycle + d * 8;
   avr_regbit_clear(avr, p->spi.raised);
   avr_core_watch_write(avr, addr, v);
   avr_cycle_timer_register(avr, d * 8, spi_done, p);

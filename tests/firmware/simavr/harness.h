@@ -68,6 +68,8 @@ uint8_t h_rejects(const harness* h);
 int32_t h_fw_enc(const harness* h);
 /* Deepest fill of the firmware's receive ring (frames). */
 uint8_t h_rx_hwm(const harness* h);
+/* SPDR writes during a transfer (write collisions) since the start. */
+uint32_t h_spi_collisions(void);
 /* Motor command the firmware drives: duty -1..1, *brake when both inputs are high. */
 double h_duty(const harness* h, int* brake);
 void h_set_limits(harness* h, int lo, int hi);

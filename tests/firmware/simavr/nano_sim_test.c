@@ -294,10 +294,11 @@ static int form_frames(pa_frame* out) {
 #define GOAL_TOTAL 1000u
 static const struct {
   const char* form;
-  unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 214, 457, 901},    {"T_DCT2D", 288, 456, 975},
-                 {"T_GABOR1D", 482, 456, 1174}, {"T_GABOR2D", 373, 456, 1067},
-                 {"T_RBF", 366, 456, 1056},     {"T_WAVE", 292, 456, 984}};
+  unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2); drain: the whole INT0
+                                 interrupt, which now includes pa_core_handle for a term */
+} measured[6] = {{"T_DCT1D", 214, 912, 827},     {"T_DCT2D", 288, 986, 901},
+                 {"T_GABOR1D", 482, 1177, 1100}, {"T_GABOR2D", 373, 1068, 991},
+                 {"T_RBF", 366, 1064, 979},      {"T_WAVE", 292, 987, 910}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -324,9 +325,9 @@ static void test_cycles(void) {
   int fe, fd, fh;
   CHECK(boot(h, 1) == 0, "boot");
   fe = h_track(h, "pa_eval_data");
-  fd = h_track(h, "__vector_1"); /* the INT0 drain of the MCP2515 into the ring */
+  fd = h_track(h, "__vector_1"); /* INT0: the drain, and a term's pa_core_handle inside it */
   fh = h_track(h, "pa_core_handle");
-  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "drain", "handle", "INT->acc");
+  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "INT0", "handle", "INT->acc");
   for (i = 0; i < nf; ++i) {
     uint64_t tot_min = (uint64_t)-1, emax = 0, dmax = 0, hmax = 0;
     pa_msg m;
@@ -359,7 +360,7 @@ static void test_cycles(void) {
     CHECK(tot_min != (uint64_t)-1, "%s: no clean sample", measured[i].form);
     guard(measured[i].form, "eval", (unsigned)emax, measured[i].eval, GOAL_EVAL);
     guard(measured[i].form, "INT->acc", (unsigned)tot_min, measured[i].total, GOAL_TOTAL);
-    guard(measured[i].form, "drain", (unsigned)dmax, measured[i].drain, 0);
+    guard(measured[i].form, "INT0", (unsigned)dmax, measured[i].drain, 0);
   }
 }
 
@@ -683,6 +684,9 @@ int main(int argc, char** argv) {
     fprintf(stderr, "unknown test %s\n", what);
     return 2;
   }
+  /* Every mode: no SPDR write while a byte was on the wire (the timed drain's spacing). */
+  printf("SPI write collisions: %u\n", (unsigned)h_spi_collisions());
+  CHECK(h_spi_collisions() == 0, "%u SPI write collisions", (unsigned)h_spi_collisions());
   printf("%s: %s (%d failures)\n", what, failures ? "FAILED" : "passed", failures);
   return failures ? 1 : 0;
 }
