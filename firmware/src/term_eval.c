@@ -366,11 +366,13 @@ PA_INLINE int32_t pa_eval_dct2d(const pa_geom* g, int16_t a, uint8_t u, uint8_t 
 
 /* 2^(16 - e) for 1 <= e <= 15: hi16(ad) * mant / 256 below it can still give x < 4 (see
  * pa_gauss_period); for e = 0 every distance can. */
-static const uint16_t pa_period_limit[16] PA_ROM = {
+/* Not static: the AVR assembly of pa_gauss_period (term_gauss_avr.S) reads them too. */
+extern const uint16_t pa_period_limit[16] PA_ROM;
+extern const uint8_t pa_period_mul[16] PA_ROM;
+const uint16_t pa_period_limit[16] PA_ROM = {
     0, 1u << 15, 1u << 14, 1u << 13, 4096, 2048, 1024, 512, 256, 128, 64, 32, 16, 8, 4, 2};
 /* The multiplier that makes ad >> (13 - e) a multiply (see pa_gauss_period); 0: no multiply. */
-static const uint8_t pa_period_mul[16] PA_ROM = {8, 16, 32, 64, 128, 0, 2, 4,
-                                                 8, 16, 32, 64, 128, 0, 0, 0};
+const uint8_t pa_period_mul[16] PA_ROM = {8, 16, 32, 64, 128, 0, 2, 4, 8, 16, 32, 64, 128, 0, 0, 0};
 
 #ifdef __AVR__
 #define PA_ROM_U8(p) pgm_read_byte(p)
@@ -408,35 +410,82 @@ PA_INLINE int16_t pa_gauss_period(uint32_t ad, uint8_t m8, uint8_t e) {
   } else {
     adp = ad << (uint8_t)(e - 13u);
   }
-  /* adp * mant < 2^28; x_Q16 = that / 2^9: idx = p >> 18, frac = bits 17..10 */
-  p = (adp << 8) + pa_mulu8x16(m8, (uint16_t)adp) +
-      ((uint32_t)(uint16_t)((uint16_t)(uint8_t)(adp >> 16) * m8) << 16);
-  idx = (uint16_t)((uint16_t)(p >> 16) >> 2);
+  /* adp * mant < 2^28; x_Q16 = that / 2^9: idx = p >> 18, frac = bits 17..10. Only
+   * p >> 8 = adp + floor(adp * m8 / 256) (mant = 256 + m8, exact) is needed: < 2^20. */
+  p = adp + pa_mulu32x8_shr8(adp, m8);
+  idx = (uint16_t)((uint16_t)(p >> 8) >> 2);
   if (idx >= 512u) return 0;
-  return pa_gauss_at(idx, (uint8_t)((uint16_t)(p >> 8) >> 2));
+  return pa_gauss_at(idx, (uint8_t)((uint16_t)p >> 2));
 }
 
-/* The envelope's other image, only for the widest envelopes (e = 0): out of line, so the
- * common case does not pay for the registers of a second inlined copy. */
-PA_NOINLINE int16_t pa_gauss_period_image(uint32_t ad, uint8_t m8) {
-  return pa_gauss_period((uint32_t)0u - ad, m8, 0);
+/* On the AVR the envelope is the assembly of term_gauss_avr.S (avr-gcc needed ten saved
+ * registers for the C below; the assembly needs none and half the cycles). The C stays the
+ * reference: it is what the host runs, what -DPA_GAUSS_PERIOD_C builds on the AVR, and what
+ * the simavr test pa-gauss-check.elf (PA_GAUSS_CHECK) compares the assembly with. */
+#if defined(__AVR__) && !defined(PA_GAUSS_PERIOD_C)
+#define PA_GAUSS_ASM 1
+#else
+#define PA_GAUSS_ASM 0
+#endif
+
+#if !PA_GAUSS_ASM || defined(PA_GAUSS_CHECK)
+/* The Gaussian of one image as a leaf of its own. */
+PA_NOINLINE int16_t pa_gauss_period_c(uint32_t ad, uint8_t m8, uint8_t e) {
+  return pa_gauss_period(ad, m8, e);
+}
+
+/* The widest envelopes (e = 0): both images (the other is at least half a period away, so
+ * x >= M / 2 >= 4 and it is 0 unless e == 0). Out of line: the common case does not pay for
+ * the registers it keeps across the first image. */
+PA_NOINLINE int16_t pa_gabor1d_env_wide_c(uint32_t ad, uint8_t m8) {
+  int16_t e1 = pa_gauss_period_c(ad, m8, 0);
+  int16_t e2 = ad ? pa_gauss_period_c((uint32_t)0u - ad, m8, 0) : 0;
+  int32_t e = (int32_t)e1 + e2;
+  return (int16_t)(e > 32767 ? 32767 : e);
 }
 
 /* The periodic envelope of eq. 3 at this module, Q15 (w != 0). Out of line, apart from the
- * carrier: each half then needs few registers (inlined together they spill to the stack). */
-PA_NOINLINE int16_t pa_gabor1d_env(uint32_t p_frac, uint16_t pp, uint16_t w) {
+ * carrier; both of its cases end in a tail call. */
+PA_NOINLINE int16_t pa_gabor1d_env_c(uint32_t p_frac, uint16_t pp, uint16_t w) {
   /* Distance to the atom as a fraction of the period in Q32: wrapping modulo 2^32 is the
    * periodic envelope of eq. 3. */
   uint32_t d = p_frac - ((uint32_t)pp << 16);
   uint32_t ad = (d & 0x80000000u) ? (uint32_t)0u - d : d; /* <= 2^31 */
   uint8_t m8 = (uint8_t)w;
   uint8_t ex = (uint8_t)(w >> 8);
-  int16_t e1 = pa_gauss_period(ad, m8, ex);
-  /* The other image is at least half a period away: x >= M / 2 >= 4 unless ex == 0. */
-  int16_t e2 = (ad && ex == 0u) ? pa_gauss_period_image(ad, m8) : 0;
+  if (ex == 0u) return pa_gabor1d_env_wide_c(ad, m8);
+  return pa_gauss_period_c(ad, m8, ex);
+}
+#endif
+
+#if PA_GAUSS_ASM
+/* term_gauss_avr.S: pa_gauss_period_avr = pa_gauss_period_c, pa_gabor1d_env_avr =
+ * pa_gabor1d_env_c; the e = 0 case jumps back to pa_gabor1d_env_wide here. */
+int16_t pa_gauss_period_avr(uint32_t ad, uint8_t m8, uint8_t e);
+int16_t pa_gabor1d_env_avr(uint32_t p_frac, uint16_t pp, uint16_t w);
+int16_t pa_gabor1d_env_wide(uint32_t ad, uint8_t m8);
+int16_t pa_gabor1d_env_wide(uint32_t ad, uint8_t m8) {
+  int16_t e1 = pa_gauss_period_avr(ad, m8, 0);
+  int16_t e2 = ad ? pa_gauss_period_avr((uint32_t)0u - ad, m8, 0) : 0;
   int32_t e = (int32_t)e1 + e2;
   return (int16_t)(e > 32767 ? 32767 : e);
 }
+#define pa_gabor1d_env pa_gabor1d_env_avr
+#else
+#define pa_gabor1d_env pa_gabor1d_env_c
+#endif
+
+#if defined(PA_GAUSS_CHECK)
+/* For pa-gauss-check.elf: the C reference, callable from outside. */
+int16_t pa_check_period_c(uint32_t ad, uint8_t m8, uint8_t e);
+int16_t pa_check_env_c(uint32_t p_frac, uint16_t pp, uint16_t w);
+int16_t pa_check_period_c(uint32_t ad, uint8_t m8, uint8_t e) {
+  return pa_gauss_period_c(ad, m8, e);
+}
+int16_t pa_check_env_c(uint32_t p_frac, uint16_t pp, uint16_t w) {
+  return pa_gabor1d_env_c(p_frac, pp, w);
+}
+#endif
 
 PA_INLINE int32_t pa_eval_gabor1d(const pa_geom* g, int16_t a, uint16_t pp, uint16_t k, uint16_t w,
                                   uint8_t phi) {

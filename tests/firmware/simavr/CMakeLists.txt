@@ -23,6 +23,9 @@ add_test(NAME simavr.control COMMAND nano_sim_test ${elf} control 0 0 ${PINARRAY
 # Issue 5's cycle goals (evaluation <= 400, RX interrupt -> accumulator <= 1000 per form): asserted
 # where met, elsewhere a REGRESSION GUARD (measured + 5 %), see docs/bench/firmware.md.
 add_test(NAME simavr.cycles_regression COMMAND nano_sim_test ${elf} cycles)
+# The Gabor1D envelope's assembly (term_gauss_avr.S) equals its C reference in the chip.
+get_filename_component(fw_dir ${elf} DIRECTORY)
+add_test(NAME simavr.gauss_asm_equals_c COMMAND nano_sim_test ${fw_dir}/pa-gauss-check.elf gauss)
 # Every golden term vector through the real .elf: accumulator == the vector's value.
 add_test(NAME simavr.golden COMMAND nano_sim_golden ${elf}
          ${CMAKE_CURRENT_SOURCE_DIR}/../../golden/vectors.json)
@@ -41,5 +44,6 @@ foreach(mix six random T_DCT1D T_DCT2D T_GABOR1D T_GABOR2D T_RBF T_WAVE)
   list(APPEND streams simavr.stream_${name})
 endforeach()
 set_tests_properties(simavr.boot simavr.control simavr.cycles_regression simavr.golden
+                     simavr.gauss_asm_equals_c
                      simavr.stream_plan16x16 ${streams}
                      PROPERTIES LABELS "firmware;simavr" TIMEOUT 120)

@@ -296,9 +296,9 @@ static const struct {
   const char* form;
   unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2); drain: the whole INT0
                                  interrupt, which now includes pa_core_handle for a term */
-} measured[6] = {{"T_DCT1D", 214, 912, 827},     {"T_DCT2D", 288, 986, 901},
-                 {"T_GABOR1D", 482, 1177, 1100}, {"T_GABOR2D", 373, 1068, 991},
-                 {"T_RBF", 366, 1064, 979},      {"T_WAVE", 292, 987, 910}};
+} measured[6] = {{"T_DCT1D", 214, 912, 827},    {"T_DCT2D", 288, 986, 901},
+                 {"T_GABOR1D", 376, 1071, 994}, {"T_GABOR2D", 373, 1068, 991},
+                 {"T_RBF", 366, 1064, 979},     {"T_WAVE", 292, 987, 910}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -362,6 +362,43 @@ static void test_cycles(void) {
     guard(measured[i].form, "INT->acc", (unsigned)tot_min, measured[i].total, GOAL_TOTAL);
     guard(measured[i].form, "INT0", (unsigned)dmax, measured[i].drain, 0);
   }
+}
+
+/* --- gauss: the Gabor1D envelope's AVR assembly against its C reference ------------------ */
+/* Runs pa-gauss-check.elf (firmware/nano/avr/gauss_check.c) to its end and reads its counters:
+ * every (e, m8), 258 distances and 32 envelopes each, compared in the chip. */
+static uint32_t rd32(harness* h, uint32_t a) {
+  const uint8_t* d = h->avr->data + a;
+  return (uint32_t)d[0] | (uint32_t)d[1] << 8 | (uint32_t)d[2] << 16 | (uint32_t)d[3] << 24;
+}
+static void test_gauss(void) {
+  harness* h = &H;
+  uint32_t done, n, bad, nz, first;
+  int ms = 0;
+  if (h_init(h, g_elf, 0, 0) != 0) {
+    CHECK(0, "load %s", g_elf);
+    return;
+  }
+  done = h_sym(h, "pa_check_done") & 0xFFFFu; /* data addresses: 0x800000 + RAM address */
+  first = h_sym(h, "pa_check_first") & 0xFFFFu;
+  CHECK(done != 0 && first != 0, "pa-gauss-check.elf symbols");
+  if (!done || !first) return;
+  while (!h->avr->data[done] && ms < 60000) {
+    h_run_ms(h, 100);
+    ms += 100;
+  }
+  n = rd32(h, h_sym(h, "pa_check_n") & 0xFFFFu);
+  bad = rd32(h, h_sym(h, "pa_check_bad") & 0xFFFFu);
+  nz = rd32(h, h_sym(h, "pa_check_nonzero") & 0xFFFFu);
+  printf("gauss: %lu comparisons in %d ms of AVR time, %lu nonzero, %lu unequal\n",
+         (unsigned long)n, ms, (unsigned long)nz, (unsigned long)bad);
+  CHECK(h->avr->data[done], "pa-gauss-check did not finish");
+  CHECK(n == 16u * 256u * (258u + 32u), "%lu comparisons", (unsigned long)n);
+  CHECK(nz > n / 4u, "too few nonzero values (%lu): the test would not see the table",
+        (unsigned long)nz);
+  CHECK(bad == 0, "%lu unequal; first: x 0x%08lx, m8|e<<8|pp<<16 0x%08lx, %s", (unsigned long)bad,
+        (unsigned long)rd32(h, first), (unsigned long)rd32(h, first + 4),
+        rd32(h, first + 8) ? "envelope" : "period");
 }
 
 /* --- profile: cycles per function (of pa_core_handle, or of a whole stream) -------------- */
@@ -675,6 +712,8 @@ int main(int argc, char** argv) {
     test_control();
   } else if (!strcmp(what, "profile")) {
     test_profile();
+  } else if (!strcmp(what, "gauss")) {
+    test_gauss();
   } else if (!strcmp(what, "cycles")) {
     test_cycles();
   } else if (!strcmp(what, "stream")) {
