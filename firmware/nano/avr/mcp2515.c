@@ -10,10 +10,12 @@
 
 /*
  * Receive path. The MCP2515 has two receive buffers and a saturated 1 Mbit/s bus delivers an
- * 8-byte frame every 1776-2160 cycles, so the INT0 interrupt does nothing but copy frames out
- * of the chip into a RAM ring (about 300 cycles a frame); the main loop decodes, evaluates and
- * accumulates from the ring. A burst of slow frames or the 16 ms control tick then costs ring
- * slots, not lost frames; only a sustained average above the frame time can overflow.
+ * 8-byte frame every 1776-2160 cycles. The INT0 interrupt copies each frame out of the chip
+ * (about 250 cycles of SPI a frame); a term frame that finds the RAM ring empty it evaluates
+ * and accumulates at once (pa_mcp_on_term, at most ~550 cycles: well inside a frame time), any
+ * other frame, or a term behind one, goes into the ring for the main loop. A burst of
+ * non-term frames or a long main-loop pass then costs ring slots, not lost frames; only a
+ * sustained average above the frame time can overflow.
  *
  * Per frame the interrupt issues READ STATUS (2 bytes) and READ RX BUFFER (0x90/0x94, 14 bytes;
  * raising CS clears RXnIF, so no BIT MODIFY), then samples the INT pin: high means both
