@@ -285,10 +285,10 @@ static int form_frames(pa_frame* out) {
 /* --- cycles per form -------------------------------------------------------------------- */
 /*
  * Issue 5's goals: evaluation <= 400 cycles and RX interrupt -> accumulator <= 1000 cycles for
- * every form. Not all met as of this commit (docs/bench/firmware.md says which are); the check
- * below asserts the goal where it is met, and elsewhere a
- * REGRESSION GUARD: the numbers measured at this commit + 5 %, so a slowdown fails CI while
- * the goal stays visibly open. Lower the table when the code gets faster.
+ * every form. All met as of this commit (docs/bench/firmware.md); the check asserts the goal
+ * for each, and falls back to a REGRESSION GUARD (the numbers measured at this commit + 5 %)
+ * only if one is missed again; the INT0 interrupt has only that guard. Lower the table when
+ * the code gets faster.
  */
 #define GOAL_EVAL 400u
 #define GOAL_TOTAL 1000u
