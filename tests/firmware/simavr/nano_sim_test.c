@@ -285,19 +285,20 @@ static int form_frames(pa_frame* out) {
 /* --- cycles per form -------------------------------------------------------------------- */
 /*
  * Issue 5's goals: evaluation <= 400 cycles and RX interrupt -> accumulator <= 1000 cycles for
- * every form. Not all met as of this commit (docs/bench/firmware.md says which are); the check
- * below asserts the goal where it is met, and elsewhere a
- * REGRESSION GUARD: the numbers measured at this commit + 5 %, so a slowdown fails CI while
- * the goal stays visibly open. Lower the table when the code gets faster.
+ * every form. All met as of this commit (docs/bench/firmware.md); the check asserts the goal
+ * for each, and falls back to a REGRESSION GUARD (the numbers measured at this commit + 5 %)
+ * only if one is missed again; the INT0 interrupt has only that guard. Lower the table when
+ * the code gets faster.
  */
 #define GOAL_EVAL 400u
 #define GOAL_TOTAL 1000u
 static const struct {
   const char* form;
-  unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2) */
-} measured[6] = {{"T_DCT1D", 214, 457, 901},    {"T_DCT2D", 288, 456, 975},
-                 {"T_GABOR1D", 482, 456, 1174}, {"T_GABOR2D", 373, 456, 1067},
-                 {"T_RBF", 366, 456, 1056},     {"T_WAVE", 292, 456, 984}};
+  unsigned eval, drain, total; /* measured (simavr, avr-gcc 5.4 -O2); drain: the whole INT0
+                                 interrupt, which now includes pa_core_handle for a term */
+} measured[6] = {{"T_DCT1D", 214, 912, 827},    {"T_DCT2D", 288, 986, 901},
+                 {"T_GABOR1D", 376, 1071, 994}, {"T_GABOR2D", 373, 1068, 991},
+                 {"T_RBF", 366, 1064, 979},     {"T_WAVE", 292, 987, 910}};
 
 /* goal 0: no goal of its own, only the regression guard. */
 static void guard(const char* form, const char* what, unsigned got, unsigned was, unsigned goal) {
@@ -324,9 +325,9 @@ static void test_cycles(void) {
   int fe, fd, fh;
   CHECK(boot(h, 1) == 0, "boot");
   fe = h_track(h, "pa_eval_data");
-  fd = h_track(h, "__vector_1"); /* the INT0 drain of the MCP2515 into the ring */
+  fd = h_track(h, "__vector_1"); /* INT0: the drain, and a term's pa_core_handle inside it */
   fh = h_track(h, "pa_core_handle");
-  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "drain", "handle", "INT->acc");
+  printf("%-10s %8s %8s %8s %8s\n", "form", "eval", "INT0", "handle", "INT->acc");
   for (i = 0; i < nf; ++i) {
     uint64_t tot_min = (uint64_t)-1, emax = 0, dmax = 0, hmax = 0;
     pa_msg m;
@@ -359,8 +360,45 @@ static void test_cycles(void) {
     CHECK(tot_min != (uint64_t)-1, "%s: no clean sample", measured[i].form);
     guard(measured[i].form, "eval", (unsigned)emax, measured[i].eval, GOAL_EVAL);
     guard(measured[i].form, "INT->acc", (unsigned)tot_min, measured[i].total, GOAL_TOTAL);
-    guard(measured[i].form, "drain", (unsigned)dmax, measured[i].drain, 0);
+    guard(measured[i].form, "INT0", (unsigned)dmax, measured[i].drain, 0);
   }
+}
+
+/* --- gauss: the Gabor1D envelope's AVR assembly against its C reference ------------------ */
+/* Runs pa-gauss-check.elf (firmware/nano/avr/gauss_check.c) to its end and reads its counters:
+ * every (e, m8), 258 distances and 32 envelopes each, compared in the chip. */
+static uint32_t rd32(harness* h, uint32_t a) {
+  const uint8_t* d = h->avr->data + a;
+  return (uint32_t)d[0] | (uint32_t)d[1] << 8 | (uint32_t)d[2] << 16 | (uint32_t)d[3] << 24;
+}
+static void test_gauss(void) {
+  harness* h = &H;
+  uint32_t done, n, bad, nz, first;
+  int ms = 0;
+  if (h_init(h, g_elf, 0, 0) != 0) {
+    CHECK(0, "load %s", g_elf);
+    return;
+  }
+  done = h_sym(h, "pa_check_done") & 0xFFFFu; /* data addresses: 0x800000 + RAM address */
+  first = h_sym(h, "pa_check_first") & 0xFFFFu;
+  CHECK(done != 0 && first != 0, "pa-gauss-check.elf symbols");
+  if (!done || !first) return;
+  while (!h->avr->data[done] && ms < 60000) {
+    h_run_ms(h, 100);
+    ms += 100;
+  }
+  n = rd32(h, h_sym(h, "pa_check_n") & 0xFFFFu);
+  bad = rd32(h, h_sym(h, "pa_check_bad") & 0xFFFFu);
+  nz = rd32(h, h_sym(h, "pa_check_nonzero") & 0xFFFFu);
+  printf("gauss: %lu comparisons in %d ms of AVR time, %lu nonzero, %lu unequal\n",
+         (unsigned long)n, ms, (unsigned long)nz, (unsigned long)bad);
+  CHECK(h->avr->data[done], "pa-gauss-check did not finish");
+  CHECK(n == 16u * 256u * (258u + 32u), "%lu comparisons", (unsigned long)n);
+  CHECK(nz > n / 4u, "too few nonzero values (%lu): the test would not see the table",
+        (unsigned long)nz);
+  CHECK(bad == 0, "%lu unequal; first: x 0x%08lx, m8|e<<8|pp<<16 0x%08lx, %s", (unsigned long)bad,
+        (unsigned long)rd32(h, first), (unsigned long)rd32(h, first + 4),
+        rd32(h, first + 8) ? "envelope" : "period");
 }
 
 /* --- profile: cycles per function (of pa_core_handle, or of a whole stream) -------------- */
@@ -674,6 +712,8 @@ int main(int argc, char** argv) {
     test_control();
   } else if (!strcmp(what, "profile")) {
     test_profile();
+  } else if (!strcmp(what, "gauss")) {
+    test_gauss();
   } else if (!strcmp(what, "cycles")) {
     test_cycles();
   } else if (!strcmp(what, "stream")) {
@@ -683,6 +723,9 @@ int main(int argc, char** argv) {
     fprintf(stderr, "unknown test %s\n", what);
     return 2;
   }
+  /* Every mode: no SPDR write while a byte was on the wire (the timed drain's spacing). */
+  printf("SPI write collisions: %u\n", (unsigned)h_spi_collisions());
+  CHECK(h_spi_collisions() == 0, "%u SPI write collisions", (unsigned)h_spi_collisions());
   printf("%s: %s (%d failures)\n", what, failures ? "FAILED" : "passed", failures);
   return failures ? 1 : 0;
 }
