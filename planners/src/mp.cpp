@@ -225,11 +225,24 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
     int ncls = 0;
     for (int n0 : b.n0) {
       const int s0 = n0 % Lf;
-      if (cls_of[static_cast<size_t>(s0)] < 0) {
-        cls_of[static_cast<size_t>(s0)] = ncls++;
+      // A frame that wraps where Lf does not divide N sees the carrier restart at module 0: its
+      // Gram is its own class, from the true indices (residual-independent, so computed here).
+      const bool wraps = !b.exact && n0 + b.Lw > N;
+      if (wraps || cls_of[static_cast<size_t>(s0)] < 0) {
+        if (wraps)
+          b.cls.push_back(ncls++);
+        else
+          cls_of[static_cast<size_t>(s0)] = ncls++;
         for (int j = 0; j < b.nb; ++j) {
-          const cd Z = std::polar(1.0, 2 * kPi * double((2L * j * s0) % Lf) / Lf) *
-                       std::conj(W2[static_cast<size_t>((2 * j) % Lf)]);
+          cd Z = std::polar(1.0, 2 * kPi * double((2L * j * s0) % Lf) / Lf) *
+                 std::conj(W2[static_cast<size_t>((2 * j) % Lf)]);
+          if (wraps) {
+            Z = 0;
+            for (int m = 0; m < b.Lw; ++m) {
+              const double w = b.win[static_cast<size_t>(m)];
+              Z += w * w * std::polar(1.0, 4 * kPi * double((long(j) * ((n0 + m) % N)) % Lf) / Lf);
+            }
+          }
           const double uu = 0.5 * (b.S0 + Z.real()), vv = 0.5 * (b.S0 - Z.real()),
                        uv = 0.5 * Z.imag();
           const double det = uu * vv - uv * uv;
@@ -255,7 +268,7 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
             }
         }
       }
-      b.cls.push_back(cls_of[static_cast<size_t>(s0)]);
+      if (!wraps) b.cls.push_back(cls_of[static_cast<size_t>(s0)]);
     }
     b.batch = cached_r2c(Lf, static_cast<int>(b.pos.size()));
     b.one = cached_r2c(Lf, 1);
@@ -461,16 +474,27 @@ void Mp1D::Impl::energies(Block& b, int i, bool fft) {
   double best = 0;
   int bestj = 0;
   if (!G.exact && n0 + G.Lw > N) {
-    // The bins are not periodic on the raster here: direct sums with the true indices.
+    // The bins are not periodic on the raster here: direct sums with the true indices, the
+    // carrier e^{-2 pi i j n / Lf} by one rotation per module (restarting where n wraps; a sincos
+    // per term made these few frames 90 % of a recomputation at odd N); the frame's own Gram
+    // class (make_layout).
+    const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(i)]) * nb;
     for (int j = 0; j < nb; ++j) {
-      cd Q = 0, Z = 0;
-      for (int m = 0; m < G.Lw; ++m) {
-        const int n = (n0 + m) % N;
-        const double w = G.win[static_cast<size_t>(m)];
-        Q += r(n) * w * std::polar(1.0, -2 * kPi * double(j) * n / Lf);
-        Z += w * w * std::polar(1.0, 4 * kPi * double(j) * n / Lf);
+      cd Q = 0;
+      const cd rot = std::polar(1.0, -2 * kPi * double(j) / Lf);
+      cd z = std::polar(1.0, -2 * kPi * double((long(j) * n0) % Lf) / Lf);
+      for (int m = 0, n = n0; m < G.Lw; ++m) {
+        Q += (r(n) * G.win[static_cast<size_t>(m)]) * z;
+        if (++n == N) {
+          n = 0;
+          z = 1.0;
+        } else {
+          z *= rot;
+        }
       }
-      const double e = pair_energy(Q.real(), -Q.imag(), G.S0, Z);
+      const double qu = Q.real(), qv = -Q.imag();
+      const size_t cj = c0 + static_cast<size_t>(j);
+      const double e = G.A[cj] * qu * qu + G.B[cj] * qu * qv + G.C[cj] * qv * qv;
       if (e > best) {
         best = e;
         bestj = j;

@@ -1,17 +1,91 @@
 // Orthogonal matching pursuit: MP's atoms, every amplitude re-fitted by least squares after each.
-#include <algorithm>  // std::clamp
+#include <algorithm>  // std::clamp, std::min
+#include <cmath>      // std::sqrt
+#include <vector>     // std::vector
 
-#include <Eigen/QR>  // Eigen::ColPivHouseholderQR
+#include <Eigen/Core>  // Eigen::MatrixXd, Eigen::Lower
 
 #include "internal.hpp"  // plan_omp, QuantRun
 #include "pinarray/planners/mp.hpp"
 
 namespace pinarray::planners::detail {
 
-// Columns: the chosen atoms at unit amplitude over all modules; returns least-squares weights.
-static Eigen::VectorXd ls_fit(const Eigen::MatrixXd& B, const Eigen::VectorXd& f) {
-  return B.colPivHouseholderQr().solve(f);
-}
+namespace {
+
+// Least squares over a growing set of columns. The Gram's Cholesky factor grows by one row per
+// column (O(N k) for the new Gram row, O(k^2) for the triangular solves) instead of a QR of all
+// k columns after each atom (O(N k^2), O(N K^3) over a plan: over a minute at 33x31).
+// A column the earlier ones already span (numerically) keeps the amplitude it was given: it
+// leaves the least-squares target and the factor.
+class GrowingLs {
+ public:
+  GrowingLs(const Eigen::VectorXd& f, int kmax)
+      : f_(f),
+        B_(f.size(), kmax),
+        L_(kmax, kmax),
+        bt_(kmax),
+        fixed_(Eigen::VectorXd::Zero(f.size())) {}
+
+  // Adds column b; its amplitude is the re-fit's, or `fallback` (clamped to what a frame carries)
+  // when the re-fit needs amplitudes beyond +-1.99 (nearly dependent atoms) or b is dependent.
+  // The earlier amplitudes then stay as they were.
+  void add(const Eigen::VectorXd& b, double fallback) {
+    const int k = k_;
+    const double bb = b.squaredNorm();
+    const Eigen::VectorXd g = B_.leftCols(k).transpose() * b;
+    Eigen::VectorXd l = g;
+    L_.topLeftCorner(k, k).triangularView<Eigen::Lower>().solveInPlace(l);
+    const double dd = bb - l.squaredNorm();
+    Eigen::VectorXd c2;
+    if (dd > 1e-12 * bb) {
+      B_.col(k) = b;
+      L_.row(k).head(k) = l.transpose();
+      L_(k, k) = std::sqrt(dd);
+      bt_(k) = b.dot(f_ - fixed_);
+      k_ = k + 1;
+      c2 = bt_.head(k_);
+      L_.topLeftCorner(k_, k_).triangularView<Eigen::Lower>().solveInPlace(c2);
+      L_.topLeftCorner(k_, k_).transpose().triangularView<Eigen::Upper>().solveInPlace(c2);
+      if (c2.cwiseAbs().maxCoeff() <= 1.99) {
+        c_ = c2;
+        order_.push_back(k);
+        return;
+      }
+      c2 = c_;
+      c2.conservativeResize(k_);
+      c2(k) = std::clamp(fallback, -1.99, 1.99);
+      c_ = c2;
+      order_.push_back(k);
+      return;
+    }
+    // Dependent: a fixed amplitude, outside the fit from now on.
+    const double a = std::clamp(fallback, -1.99, 1.99);
+    fixed_ += a * b;
+    bt_.head(k) -= a * g;
+    fixed_amp_.push_back(a);
+    order_.push_back(-static_cast<int>(fixed_amp_.size()));
+  }
+  // The residual f - (all columns at their amplitudes).
+  Eigen::VectorXd residual() const { return f_ - fixed_ - B_.leftCols(k_) * c_; }
+  int size() const { return static_cast<int>(order_.size()); }
+  // The amplitude of the i-th column added.
+  double amp(int i) const {
+    const int o = order_[static_cast<size_t>(i)];
+    return o >= 0 ? c_(o) : fixed_amp_[static_cast<size_t>(-o - 1)];
+  }
+
+ private:
+  const Eigen::VectorXd& f_;
+  Eigen::MatrixXd B_, L_;  // the fitted columns; the Cholesky factor of their Gram
+  Eigen::VectorXd bt_;     // B^T (f - fixed)
+  Eigen::VectorXd c_;      // fitted amplitudes
+  Eigen::VectorXd fixed_;  // sum of the dependent columns at their amplitudes
+  std::vector<double> fixed_amp_;
+  std::vector<int> order_;  // per column added: its index in B, or -(1 + index in fixed_amp_)
+  int k_ = 0;
+};
+
+}  // namespace
 
 Plan plan_omp(const Shape& s, const Options& o) {
   // The plan is the final K-atom fit, one frame per atom in the order they were chosen, each with
@@ -28,8 +102,8 @@ Plan plan_omp(const Shape& s, const Options& o) {
   {
     Mp1D mp(s.f);
     std::vector<Gabor1D> atoms;
-    Eigen::MatrixXd B(N, 0);
-    Eigen::VectorXd c;
+    std::vector<Eigen::VectorXd> cols;
+    GrowingLs ls(s.f, budget);
     for (int k = 0; k < budget; ++k) {
       MpMatch m = mp.match();
       if (o.pursuit) m = mp.refine(m);
@@ -37,35 +111,27 @@ Plan plan_omp(const Shape& s, const Options& o) {
       Gabor1D g = m.atom;
       g.a = 1.0;
       gabor1d_eval(g, N, {0, N}, d);
-      B.conservativeResize(N, B.cols() + 1);
-      B.col(B.cols() - 1) = Eigen::Map<Eigen::VectorXd>(d.data(), N);
-      Eigen::VectorXd c2 = ls_fit(B, s.f);
-      if (c2.cwiseAbs().maxCoeff() > 1.99) {
-        // Nearly dependent atoms: the re-fit needs amplitudes no frame can carry. Keep the earlier
-        // amplitudes and give this atom its matching-pursuit amplitude instead.
-        c2.resize(B.cols());
-        c2.head(B.cols() - 1) = c;
-        c2(B.cols() - 1) = std::clamp(m.atom.a, -1.99, 1.99);
-      }
+      cols.push_back(Eigen::Map<Eigen::VectorXd>(d.data(), N));
+      ls.add(cols.back(), m.atom.a);
       atoms.push_back(g);
-      c = c2;
-      mp.reset(s.f - B * c);
+      // The re-fit moves every amplitude, so the residual's change is dense: a full recomputation.
+      mp.reset(ls.residual());
     }
     p.approx = Eigen::VectorXd::Zero(N);
     p.errors.assign(1, nf > 0 ? 1.0 : 0.0);
-    for (int k = 0; k < B.cols(); ++k) {
-      p.approx += c(k) * B.col(k);
+    for (int k = 0; k < ls.size(); ++k) {
+      const double a = ls.amp(k);
+      p.approx += a * cols[static_cast<size_t>(k)];
       p.errors.push_back(nf > 0 ? (s.f - p.approx).norm() / nf : 0.0);
       const Gabor1D& g = atoms[static_cast<size_t>(k)];
-      p.float_terms.push_back({PA_K_T_GABOR1D, {c(k), g.s, g.p, g.xi, g.phi}});
+      p.float_terms.push_back({PA_K_T_GABOR1D, {a, g.s, g.p, g.xi, g.phi}});
     }
   }
   // Quantized: the bases are what the modules evaluate for the quantized fields.
   QuantRun q(s, p);
   Mp1D mp(s.f);
   std::vector<pa_msg> msgs;
-  Eigen::MatrixXd B(N, 0);
-  Eigen::VectorXd c;
+  GrowingLs ls(s.f, budget);
   std::vector<int32_t> hu;
   for (int k = 0; k < budget; ++k) {
     MpMatch m = mp.match();
@@ -81,24 +147,16 @@ Plan plan_omp(const Shape& s, const Options& o) {
     Eigen::VectorXd col(N);
     for (int n = 0; n < N; ++n) col(n) = hu[static_cast<size_t>(n)] / double(PA_HU_PER_STROKE);
     if (col.squaredNorm() == 0) break;
-    B.conservativeResize(N, B.cols() + 1);
-    B.col(B.cols() - 1) = col;
-    Eigen::VectorXd c2 = ls_fit(B, s.f);
-    if (c2.cwiseAbs().maxCoeff() > 1.99) {
-      const Eigen::VectorXd res0 =
-          B.cols() > 1 ? Eigen::VectorXd(s.f - B.leftCols(B.cols() - 1) * c) : s.f;
-      c2.resize(B.cols());
-      if (B.cols() > 1) c2.head(B.cols() - 1) = c;
-      c2(B.cols() - 1) = std::clamp(res0.dot(col) / col.squaredNorm(), -1.99, 1.99);
-    }
+    // The fallback amplitude: the matching-pursuit one for this basis on the current residual.
+    const double a0 = mp.residual().dot(col) / col.squaredNorm();
+    ls.add(col, a0);
     msgs.push_back(msg);
-    c = c2;
-    const Eigen::VectorXd res = s.f - B * c;
+    const Eigen::VectorXd res = ls.residual();
     if (o.target_error > 0 && nf > 0 && res.norm() / nf <= o.target_error) break;
     mp.reset(res);
   }
   for (size_t k = 0; k < msgs.size(); ++k) {
-    msgs[k].f[PA_T_GABOR1D_A] = amp_raw(c(static_cast<Eigen::Index>(k)));
+    msgs[k].f[PA_T_GABOR1D_A] = amp_raw(ls.amp(static_cast<int>(k)));
     if (msgs[k].f[PA_T_GABOR1D_A] != 0) q.push(msgs[k]);
   }
   p.displayed_hu = q.pred.acc();
