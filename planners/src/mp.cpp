@@ -402,11 +402,14 @@ void Mp1D::Impl::bank(Block& b) {
       cs[k] = std::cos(ang);
       sn[k] = -std::sin(ang);
     }
-    for (int t = 0, n = ((-h) % N + N) % N; t < M; ++t) {
-      const int k = n % Lf;
+    // The carrier's index k = n mod Lf by a counter (not a division per module); Lf divides N,
+    // so k restarts with n.
+    const int nstart = ((-h) % N + N) % N;
+    for (int t = 0, n = nstart, k = nstart % Lf; t < M; ++t) {
       yr[static_cast<size_t>(t)] = r(n) * cs[k];
       yi[static_cast<size_t>(t)] = r(n) * sn[k];
-      if (++n == N) n = 0;
+      if (++k == Lf) k = 0;
+      if (++n == N) n = k = 0;
     }
     for (int q0 = 0; q0 < N; q0 += kq) {
       const int nq = std::min(kq, N - q0);

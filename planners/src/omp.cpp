@@ -32,28 +32,39 @@ class GrowingLs {
   void add(const Eigen::VectorXd& b, double fallback) {
     const int k = k_;
     const double bb = b.squaredNorm();
-    const Eigen::VectorXd g = B_.leftCols(k).transpose() * b;
+    // The Gram row over b's nonzero runs only (a local atom touches few modules).
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(k);
+    const int N = static_cast<int>(b.size());
+    for (int a = 0; a < N;) {
+      if (b(a) == 0) {
+        ++a;
+        continue;
+      }
+      int e = a + 1, gap = 0;
+      for (; e < N && gap < 8; ++e) gap = b(e) == 0 ? gap + 1 : 0;
+      e -= gap;
+      g.noalias() += B_.block(a, 0, e - a, k).transpose() * b.segment(a, e - a);
+      a = e;
+    }
     Eigen::VectorXd l = g;
     L_.topLeftCorner(k, k).triangularView<Eigen::Lower>().solveInPlace(l);
     const double dd = bb - l.squaredNorm();
-    Eigen::VectorXd c2;
     if (dd > 1e-12 * bb) {
       B_.col(k) = b;
       L_.row(k).head(k) = l.transpose();
       L_(k, k) = std::sqrt(dd);
       bt_(k) = b.dot(f_ - fixed_);
+      // y = L^{-1} bt grows by one entry (the earlier ones stay unless a fixed column moved bt).
+      y_.conservativeResize(k + 1);
+      y_(k) = (bt_(k) - l.dot(y_.head(k))) / L_(k, k);
       k_ = k + 1;
-      c2 = bt_.head(k_);
-      L_.topLeftCorner(k_, k_).triangularView<Eigen::Lower>().solveInPlace(c2);
+      Eigen::VectorXd c2 = y_;
       L_.topLeftCorner(k_, k_).transpose().triangularView<Eigen::Upper>().solveInPlace(c2);
-      if (c2.cwiseAbs().maxCoeff() <= 1.99) {
-        c_ = c2;
-        order_.push_back(k);
-        return;
+      if (c2.cwiseAbs().maxCoeff() > 1.99) {
+        c2 = c_;
+        c2.conservativeResize(k_);
+        c2(k) = std::clamp(fallback, -1.99, 1.99);
       }
-      c2 = c_;
-      c2.conservativeResize(k_);
-      c2(k) = std::clamp(fallback, -1.99, 1.99);
       c_ = c2;
       order_.push_back(k);
       return;
@@ -62,6 +73,8 @@ class GrowingLs {
     const double a = std::clamp(fallback, -1.99, 1.99);
     fixed_ += a * b;
     bt_.head(k) -= a * g;
+    y_ = bt_.head(k);
+    L_.topLeftCorner(k, k).triangularView<Eigen::Lower>().solveInPlace(y_);
     fixed_amp_.push_back(a);
     order_.push_back(-static_cast<int>(fixed_amp_.size()));
   }
@@ -78,6 +91,7 @@ class GrowingLs {
   const Eigen::VectorXd& f_;
   Eigen::MatrixXd B_, L_;  // the fitted columns; the Cholesky factor of their Gram
   Eigen::VectorXd bt_;     // B^T (f - fixed)
+  Eigen::VectorXd y_;      // L^{-1} bt
   Eigen::VectorXd c_;      // fitted amplitudes
   Eigen::VectorXd fixed_;  // sum of the dependent columns at their amplitudes
   std::vector<double> fixed_amp_;
