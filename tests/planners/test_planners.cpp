@@ -7,6 +7,9 @@
 #include <random>  // std::mt19937
 #include <string>  // std::string
 #include <thread>  // std::thread
+#include <tuple>   // std::tuple
+
+#include <Eigen/QR>  // Eigen::ColPivHouseholderQR
 
 #include "pinarray/module_core.h"          // pa_core, pa_core_handle
 #include "pinarray/planners/dct.hpp"       // Dct
@@ -253,6 +256,37 @@ TEST(Models, Mp2DLocalUpdatesEqualAFreshEngine) {
       const pp::Rect rc = pp::gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, R, C);
       pp::gabor2d_eval(m.atom, rc, d);
       mp.subtract(rc, d.data());
+    }
+  }
+}
+
+TEST(Models, OmpAmplitudesAreTheLeastSquaresFitOfItsAtoms) {
+  // The growing Cholesky factor gives what a QR of all the chosen atoms gives (odd N = 63 and
+  // N = 256, random shapes; 20 and 60 atoms), and errors[K] is the residual of the first K of them.
+  for (const auto& [name, r, c, K] :
+       {std::tuple{"random", 7, 9, 20}, std::tuple{"random", 16, 16, 60}}) {
+    pp::Options o;
+    o.max_terms = K;
+    const pp::Shape s = shape(name, r, c);
+    const auto p = pp::plan(s, pp::Method::Omp, o);
+    const int N = s.size(), k = static_cast<int>(p.float_terms.size());
+    ASSERT_EQ(k, K) << name;
+    Eigen::MatrixXd B(N, k);
+    Eigen::VectorXd a(k);
+    std::vector<double> d;
+    for (int j = 0; j < k; ++j) {
+      const auto& t = p.float_terms[static_cast<size_t>(j)].v;
+      pp::gabor1d_eval({1.0, t[1], t[2], t[3], t[4]}, N, {0, N}, d);
+      B.col(j) = Eigen::Map<const Eigen::VectorXd>(d.data(), N);
+      a(j) = t[0];
+    }
+    const Eigen::VectorXd ls = B.colPivHouseholderQr().solve(s.f);
+    ASSERT_LE(ls.cwiseAbs().maxCoeff(), 1.99) << name;  // no fallback amplitude in this plan
+    EXPECT_LE((ls - a).cwiseAbs().maxCoeff(), 1e-9) << name;
+    Eigen::VectorXd approx = Eigen::VectorXd::Zero(N);
+    for (int j = 0; j < k; ++j) {
+      approx += a(j) * B.col(j);
+      EXPECT_NEAR(p.errors[static_cast<size_t>(j + 1)], (s.f - approx).norm() / s.f.norm(), 1e-12);
     }
   }
 }

@@ -140,7 +140,9 @@ def check_matching(rep, R, C, name, D, best):
         r = r - g
 
 
-@pytest.mark.parametrize("size", ["4x4", "8x12"])
+# 7x9: N = 63 is odd, so no FFT length divides it and the frames across the raster's end take
+# the direct path with their own Gram class.
+@pytest.mark.parametrize("size", ["4x4", "8x12", "7x9"])
 @pytest.mark.parametrize("shape", SHAPES)
 def test_matching_step_is_the_dictionary_maximum(shape, size):
     R, C = map(int, size.split("x"))
