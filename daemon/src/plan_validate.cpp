@@ -141,7 +141,7 @@ bool item_to_frame(const pinarray::plan_item_t& it, size_t idx, const Layout& la
     *reason = who + ": e-stop goes through the command channel, not a plan";
     return false;
   }
-  if (kind == PA_K_FEEDBACK || kind == PA_K_IDENT || kind == PA_K_HEARTBEAT) {
+  if (kind == PA_K_FEEDBACK || kind == PA_K_IDENT || kind == PA_K_STATS || kind == PA_K_HEARTBEAT) {
     *reason = who + ": a module -> host kind";
     return false;
   }

@@ -19,7 +19,7 @@
 namespace pinarrayd {
 
 namespace {
-// Module -> host function codes: FEEDBACK (5), IDENT (6), HEARTBEAT (14).
+// Module -> host function codes: FEEDBACK (5), IDENT (6), STATS (13), HEARTBEAT (14).
 constexpr canid_t kFcMask = 0x780u | CAN_EFF_FLAG | CAN_RTR_FLAG;
 }  // namespace
 
@@ -63,6 +63,7 @@ int SocketCanBus::open_socket(bool rx, std::string* err) {
   if (rx) {
     const can_filter filters[] = {{PA_ID(PA_FC_FEEDBACK, 0), kFcMask},
                                   {PA_ID(PA_FC_IDENT, 0), kFcMask},
+                                  {PA_ID(PA_FC_STATS, 0), kFcMask},
                                   {PA_ID(PA_FC_HEARTBEAT, 0), kFcMask}};
     setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, sizeof(filters));
     const can_err_mask_t em = CAN_ERR_TX_TIMEOUT | CAN_ERR_LOSTARB | CAN_ERR_CRTL | CAN_ERR_PROT |

@@ -57,7 +57,8 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
   uint8_t act = 0;
   /* Addressed frames for another node are not ours (the MCP2515 filters most of them). */
   if (!pa_kind_is_term(m->kind) && m->node != PA_NODE_ALL && m->node != c->node &&
-      m->kind != PA_K_FEEDBACK && m->kind != PA_K_IDENT && m->kind != PA_K_HEARTBEAT) {
+      m->kind != PA_K_FEEDBACK && m->kind != PA_K_IDENT && m->kind != PA_K_STATS &&
+      m->kind != PA_K_HEARTBEAT) {
     return 0;
   }
   switch (m->kind) {
@@ -167,7 +168,7 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
     case PA_K_CFG_SAVE:
       act = PA_ACT_SAVE;
       break;
-    default: /* FEEDBACK, IDENT, HEARTBEAT come from other modules: nothing to do */
+    default: /* FEEDBACK, IDENT, STATS, HEARTBEAT come from other modules: nothing to do */
       return 0;
   }
   ++c->frames;

@@ -171,6 +171,7 @@ int pa_decode(const pa_frame* fr, pa_msg* m) {
     case PA_FC_SETPOINT:
     case PA_FC_FEEDBACK:
     case PA_FC_IDENT:
+    case PA_FC_STATS:
     case PA_FC_HEARTBEAT:
       kind = pa_find_kind(fc, 0xFFu);
       m->node = low;

@@ -69,7 +69,7 @@ def decode(layout, can_id, dlc, data):
         if kind is None:
             return Decoded("ERR_ID")
         replace = bool(low & layout.term_replace)
-    elif fc in (fc_["SETPOINT"], fc_["FEEDBACK"], fc_["IDENT"], fc_["HEARTBEAT"]):
+    elif fc in (fc_["SETPOINT"], fc_["FEEDBACK"], fc_["IDENT"], fc_["STATS"], fc_["HEARTBEAT"]):
         kind = layout.find(fc, -1)
         node = low
     else:

@@ -40,7 +40,7 @@ struct Kind {
   bool has_opcode() const { return fc == PA_FC_CONTROL || fc == PA_FC_CONFIG; }
   // Sent by the modules (the rest is sent by the host).
   bool from_module() const {
-    return fc == PA_FC_FEEDBACK || fc == PA_FC_IDENT || fc == PA_FC_HEARTBEAT;
+    return fc == PA_FC_FEEDBACK || fc == PA_FC_IDENT || fc == PA_FC_STATS || fc == PA_FC_HEARTBEAT;
   }
 };
 
@@ -65,9 +65,9 @@ struct Code {
   int value;
 };
 inline std::vector<Code> function_codes() {
-  return {{"ESTOP", PA_FC_ESTOP},       {"CONTROL", PA_FC_CONTROL},    {"TERM", PA_FC_TERM},
-          {"SETPOINT", PA_FC_SETPOINT}, {"CONFIG", PA_FC_CONFIG},      {"FEEDBACK", PA_FC_FEEDBACK},
-          {"IDENT", PA_FC_IDENT},       {"HEARTBEAT", PA_FC_HEARTBEAT}};
+  return {{"ESTOP", PA_FC_ESTOP},       {"CONTROL", PA_FC_CONTROL}, {"TERM", PA_FC_TERM},
+          {"SETPOINT", PA_FC_SETPOINT}, {"CONFIG", PA_FC_CONFIG},   {"FEEDBACK", PA_FC_FEEDBACK},
+          {"IDENT", PA_FC_IDENT},       {"STATS", PA_FC_STATS},     {"HEARTBEAT", PA_FC_HEARTBEAT}};
 }
 inline std::vector<Code> statuses() {
   return {{"OK", PA_OK},

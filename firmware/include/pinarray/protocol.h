@@ -8,8 +8,8 @@
  * Identifier (CAN 2.0A, 11 bits):  [10:7] function code   [6:0] node id, or term form.
  *   Lower identifiers win arbitration, so the function codes are ordered by urgency:
  *   e-stop, control, broadcast terms, sequential setpoints, configuration, then what modules
- *   send back (feedback, ident, heartbeat). The layout follows CANopen's COB-ID split so that
- *   one MCP2515 mask/filter pair selects "all terms" (mask 0x780, filter 0x100) and another
+ *   send back (feedback, ident, stats, heartbeat). The layout follows CANopen's COB-ID split so
+ *   that one MCP2515 mask/filter pair selects "all terms" (mask 0x780, filter 0x100) and another
  *   "everything addressed to me" (mask 0x07F, filter = node id).
  *
  * Term identifiers: 0x100 | replace << 6 | form. replace = 1 clears the accumulator before the
@@ -29,10 +29,10 @@ extern "C" {
 #endif
 
 /* Bumped on any change of PA_KINDS or PA_FIELDS_*; modules report both in their heartbeat. */
-#define PA_PROTOCOL_VERSION 1
+#define PA_PROTOCOL_VERSION 2
 /* FNV-1a 32 over the layout tables, scales and units included (pa_layout_hash()); a test
  * fails if it is stale. */
-#define PA_LAYOUT_HASH 0x2540c443u
+#define PA_LAYOUT_HASH 0x69bd11f8u
 
 /* Physical units. One height unit (hu) is 2^-16 of the full stroke (70 mm -> 1.07 um). */
 #define PA_HU_PER_STROKE 65536L
@@ -48,6 +48,7 @@ enum pa_fc {
   PA_FC_CONFIG = 4,    /* host -> one module (node 0 only for ASSIGN); byte 0 = opcode */
   PA_FC_FEEDBACK = 5,  /* module -> host */
   PA_FC_IDENT = 6,     /* module -> host, answer to CONTROL IDENTIFY */
+  PA_FC_STATS = 13,    /* module -> host, CAN error state, right after each HEARTBEAT */
   PA_FC_HEARTBEAT = 14 /* module -> host, about 1 Hz, like CANopen's 0x700 + node */
 };
 
@@ -91,7 +92,8 @@ enum pa_fc {
   X(CFG_SAVE, 4, 5, 8, "store the configuration in EEPROM")                               \
   X(FEEDBACK, 5, -1, 8, "module state")                                                   \
   X(IDENT, 6, -1, 8, "module identity and geometry")                                      \
-  X(HEARTBEAT, 14, -1, 8, "protocol version and layout hash the firmware was built with")
+  X(HEARTBEAT, 14, -1, 8, "protocol version and layout hash the firmware was built with") \
+  X(STATS, 13, -1, 8, "CAN controller error state and receive counters, after each HEARTBEAT")
 
 enum pa_kind {
   PA_K_NONE = 0,
@@ -195,6 +197,13 @@ enum pa_kind {
   X(HEARTBEAT, LAYOUT_HASH, 8, 32, 0, 0, 4294967295, 1.0, "", "PA_LAYOUT_HASH") \
   X(HEARTBEAT, STATE, 40, 8, 0, 0, 255, 1.0, "", "PA_FLAG_* bits")              \
   X(HEARTBEAT, UPTIME, 48, 16, 0, 0, 65535, 1.0, "s", "seconds since reset (wraps)")
+#define PA_FIELDS_STATS(X)                                                                  \
+  X(STATS, TEC, 0, 8, 0, 0, 255, 1.0, "", "MCP2515 transmit error counter (TEC, 0x1C)")     \
+  X(STATS, REC, 8, 8, 0, 0, 255, 1.0, "", "MCP2515 receive error counter (REC, 0x1D)")      \
+  X(STATS, EFLG, 16, 8, 0, 0, 255, 1.0, "", "MCP2515 error flags (EFLG, 0x2D)")             \
+  X(STATS, RX_OVERFLOWS, 24, 16, 0, 0, 65535, 1.0, "", "MCP2515 RX overflows (saturating)") \
+  X(STATS, REJECTS, 40, 16, 0, 0, 65535, 1.0, "", "frames rejected by decode (saturating)") \
+  X(STATS, SEQ, 56, 8, 0, 0, 255, 1.0, "", "stats sequence number")
 
 /* Every field of every kind, in kind order. (clang-format cannot settle on a layout for this
  * macro, so it is left as written.) */
@@ -225,7 +234,8 @@ enum pa_kind {
   PA_FIELDS_CFG_SAVE(X) \
   PA_FIELDS_FEEDBACK(X) \
   PA_FIELDS_IDENT(X) \
-  PA_FIELDS_HEARTBEAT(X)
+  PA_FIELDS_HEARTBEAT(X) \
+  PA_FIELDS_STATS(X)
 /* clang-format on */
 
 /* Field indices within a kind: PA_T_DCT1D_A == 0, PA_T_DCT1D_T == 1, ... */
