@@ -49,6 +49,8 @@ struct Rig {
   std::vector<pa_frame> sent;  // frames the module asked to transmit
   uint8_t lo_hit = 0;
   int32_t lo_hit_enc = 0;
+  uint8_t tec = 0, rec = 0, eflg = 0;  // the controller's error registers, as the firmware reads
+  uint16_t rx_overflows = 0;
   long ms = 0;
 
   explicit Rig(double theta0 = 4.0, uint8_t node = 1) {
@@ -60,12 +62,19 @@ struct Rig {
   }
   void rx(const pa_frame& f) { pa_module_rx(&mod, &f); }
   void tick() {
-    pa_module_in in{pa_mm_count(&mm), (uint8_t)pa_mm_lim_lo(&mm), (uint8_t)pa_mm_lim_hi(&mm),
-                    lo_hit, lo_hit_enc};
+    pa_module_in in{pa_mm_count(&mm),
+                    (uint8_t)pa_mm_lim_lo(&mm),
+                    (uint8_t)pa_mm_lim_hi(&mm),
+                    lo_hit,
+                    lo_hit_enc,
+                    tec,
+                    rec,
+                    eflg,
+                    rx_overflows};
     lo_hit = 0;
     pa_module_sync(&mod);
     pa_module_tick(&mod, &in, &out);
-    for (uint8_t b = PA_TX_FEEDBACK; b <= PA_TX_IDENT; b = (uint8_t)(b << 1)) {
+    for (uint8_t b = PA_TX_FEEDBACK; b <= PA_TX_STATS; b = (uint8_t)(b << 1)) {
       pa_frame f{};
       if ((out.tx & b) && pa_module_frame(&mod, b, &f) == 0) sent.push_back(f);
     }

@@ -245,17 +245,48 @@ TEST(NanoControl, HeartbeatSaysVersionAndLayoutHashEverySecond) {
   Rig r;
   r.run_ms(3010);
   int hb = 0;
+  pa_msg last{};
   for (const auto& f : r.sent) {
     pa_msg m = decoded(f);
     if (m.kind != PA_K_HEARTBEAT) continue;
     ++hb;
+    last = m;
     EXPECT_EQ(m.f[PA_HEARTBEAT_VERSION], PA_PROTOCOL_VERSION);
     EXPECT_EQ((uint32_t)m.f[PA_HEARTBEAT_LAYOUT_HASH], PA_LAYOUT_HASH);
     EXPECT_EQ(f.id, PA_ID(PA_FC_HEARTBEAT, 1));
   }
   EXPECT_EQ(hb, 3);
-  pa_msg last = decoded(r.sent.back());
   EXPECT_EQ(last.f[PA_HEARTBEAT_UPTIME], 3);
+}
+
+TEST(NanoControl, StatsFollowEachHeartbeatWithTheCountersOfTheNextTick) {
+  Rig r;
+  r.rx(control(99, 1));  // unknown opcode: one reject
+  r.tec = 97;
+  r.rec = 131;
+  r.eflg = 0x15;
+  r.rx_overflows = 300;  // more than FEEDBACK's 8 bits hold
+  r.run_ms(2100);
+  std::vector<pa_msg> st;
+  int prev = PA_K_NONE;
+  for (const auto& f : r.sent) {
+    pa_msg m = decoded(f);
+    if (m.kind == PA_K_STATS) {
+      EXPECT_EQ(prev, PA_K_HEARTBEAT) << "STATS goes out right after HEARTBEAT";
+      EXPECT_EQ(f.id, PA_ID(PA_FC_STATS, 1));
+      st.push_back(m);
+    }
+    prev = m.kind;
+  }
+  ASSERT_EQ(st.size(), 2u);
+  for (size_t i = 0; i < st.size(); ++i) {
+    EXPECT_EQ(st[i].f[PA_STATS_TEC], 97);
+    EXPECT_EQ(st[i].f[PA_STATS_REC], 131);
+    EXPECT_EQ(st[i].f[PA_STATS_EFLG], 0x15);
+    EXPECT_EQ(st[i].f[PA_STATS_RX_OVERFLOWS], 300);
+    EXPECT_EQ(st[i].f[PA_STATS_REJECTS], 1);
+    EXPECT_EQ(st[i].f[PA_STATS_SEQ], static_cast<int32_t>(i));
+  }
 }
 
 TEST(NanoControl, IdentifyAnswersUidAndGeometry) {

@@ -98,7 +98,7 @@ int main(void) {
   static pa_nano_cfg cfg;
   static uint8_t img[PA_CFG_SIZE];
   pa_module_out out;
-  pa_module_in in;
+  pa_module_in in = {0};
 
   DDRC |= _BV(PA_TRACE_FRAME_BIT) | _BV(PA_TRACE_ISR_BIT);
   DDRC &= (uint8_t) ~(_BV(PA_LIM_LO_BIT) | _BV(PA_LIM_HI_BIT));
@@ -130,8 +130,11 @@ int main(void) {
     if (!pa_tick_take()) continue;
 
     {
-      uint16_t ov = (uint16_t)(g_mod.core.rx_overflows + pa_mcp_take_overflows());
+      uint8_t n = pa_mcp_take_overflows();
+      uint16_t ov = (uint16_t)(g_mod.core.rx_overflows + n);
       g_mod.core.rx_overflows = (uint8_t)(ov > 255u ? 255u : ov); /* saturating, as in FEEDBACK */
+      /* STATS: the 16-bit total, saturating too */
+      in.rx_overflows = (uint16_t)(in.rx_overflows > 0xFFFFu - n ? 0xFFFFu : in.rx_overflows + n);
     }
     in.enc = pa_enc_count();
     in.lo_hit = pa_enc_take_lo_hit(&in.lo_hit_enc);
@@ -153,9 +156,11 @@ int main(void) {
     if (out.tx) {
       pa_frame fr;
       uint8_t b;
-      for (b = PA_TX_FEEDBACK; b <= PA_TX_IDENT; b = (uint8_t)(b << 1)) {
+      for (b = PA_TX_FEEDBACK; b <= PA_TX_STATS; b = (uint8_t)(b << 1)) {
         if ((out.tx & b) && pa_module_frame(&g_mod, b, &fr) == 0) (void)pa_mcp_send(&fr);
       }
+      /* Once a second, after HEARTBEAT: the error registers, for the next tick's STATS. */
+      if (out.tx & PA_TX_HEARTBEAT) pa_mcp_read_errors(&in.tec, &in.rec, &in.eflg);
     }
   }
 }

@@ -391,6 +391,18 @@ int pa_mcp_send(const pa_frame* fr) {
   return 0;
 }
 
+void pa_mcp_read_errors(uint8_t* tec, uint8_t* rec, uint8_t* eflg) {
+  lock(); /* the receive interrupt's drain cannot start inside these transactions */
+  pa_spi_select();
+  pa_spi_xfer(MCP_READ);
+  pa_spi_xfer(MCP_TEC);
+  *tec = pa_spi_xfer(0);
+  *rec = pa_spi_xfer(0); /* READ goes on at the next address: REC follows TEC */
+  pa_spi_deselect();
+  *eflg = pa_mcp_read(MCP_EFLG);
+  unlock();
+}
+
 uint8_t pa_mcp_take_overflows(void) {
   uint8_t e, n = 0;
   lock();

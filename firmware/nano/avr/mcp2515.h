@@ -114,6 +114,8 @@ int pa_mcp_set_filters(const pa_can_filters* f);
 int pa_mcp_send(const pa_frame* fr);
 /* Read and clear the RX overflow flags: number of overflow flags that were set (0..2). */
 uint8_t pa_mcp_take_overflows(void);
+/* The controller's error state for STATS: TEC, REC (one READ) and EFLG, with the bus held. */
+void pa_mcp_read_errors(uint8_t* tec, uint8_t* rec, uint8_t* eflg);
 uint8_t pa_mcp_read(uint8_t reg);
 void pa_mcp_write(uint8_t reg, uint8_t v);
 void pa_mcp_modify(uint8_t reg, uint8_t mask, uint8_t v);

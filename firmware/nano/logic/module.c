@@ -30,6 +30,10 @@ void pa_module_init(pa_module* m, const pa_nano_cfg* cfg) {
   m->status = 0;
   m->mode = PA_MODE_IDLE;
   m->fb_seq = 0;
+  m->stats_seq = 0;
+  m->stats_due = 0;
+  m->tec = m->rec = m->eflg = 0;
+  m->rx_overflows = 0;
   m->pwm = 0;
   pa_module_sync(m);
   m->snap.pending = 0;
@@ -186,10 +190,21 @@ void pa_module_tick(pa_module* m, const pa_module_in* in, pa_module_out* out) {
     m->fb_ms = (uint16_t)(m->fb_ms - (uint16_t)(s->feedback_period * 10u));
     if (m->fb_ms >= (uint16_t)(s->feedback_period * 10u)) m->fb_ms = 0;
   }
+  /* STATS follows HEARTBEAT by one tick: the firmware reads the controller's error registers
+   * after the heartbeat is sent (outside the tick) and hands them in through pa_module_in. */
+  if (m->stats_due) {
+    m->stats_due = 0;
+    m->tec = in->tec;
+    m->rec = in->rec;
+    m->eflg = in->eflg;
+    m->rx_overflows = in->rx_overflows;
+    out->tx |= PA_TX_STATS;
+  }
   m->hb_ms = add_ms(m->hb_ms);
   if (m->hb_ms >= 1000u) {
     m->hb_ms = (uint16_t)(m->hb_ms - 1000u);
     out->tx |= PA_TX_HEARTBEAT;
+    m->stats_due = 1;
   }
   m->ms = add_ms(m->ms);
   if (m->ms >= 1000u) {
@@ -224,6 +239,15 @@ int pa_module_frame(pa_module* m, uint8_t which, pa_frame* fr) {
       msg.f[PA_HEARTBEAT_LAYOUT_HASH] = (int32_t)PA_LAYOUT_HASH;
       msg.f[PA_HEARTBEAT_STATE] = flags_of(m);
       msg.f[PA_HEARTBEAT_UPTIME] = m->uptime_s;
+      break;
+    case PA_TX_STATS:
+      msg.kind = PA_K_STATS;
+      msg.f[PA_STATS_TEC] = m->tec;
+      msg.f[PA_STATS_REC] = m->rec;
+      msg.f[PA_STATS_EFLG] = m->eflg;
+      msg.f[PA_STATS_RX_OVERFLOWS] = m->rx_overflows;
+      msg.f[PA_STATS_REJECTS] = m->snap.rejects; /* pa_core counts 0..255 */
+      msg.f[PA_STATS_SEQ] = m->stats_seq++;
       break;
     case PA_TX_IDENT:
       msg.kind = PA_K_IDENT;

@@ -1,4 +1,5 @@
-/* The Nano module's logic around pa_core: homing, limits, timeout, PID, feedback, heartbeat. */
+/* The Nano module's logic around pa_core: homing, limits, timeout, PID, feedback, heartbeat,
+ * stats. */
 /*
  * Hardware-free C99 (compiled unchanged for the host tests and the ATmega328P). Two sides:
  *  - the receive side, pa_module_rx(), hands each frame to the shared pa_core_handle()
@@ -25,7 +26,12 @@ extern "C" {
 enum pa_mode { PA_MODE_IDLE = 0, PA_MODE_HOMING = 1, PA_MODE_RUN = 2 };
 
 /* Frames the control side asks the firmware to send (bits of pa_module_out.tx). */
-enum pa_tx { PA_TX_FEEDBACK = 0x01, PA_TX_HEARTBEAT = 0x02, PA_TX_IDENT = 0x04 };
+enum pa_tx {
+  PA_TX_FEEDBACK = 0x01,
+  PA_TX_HEARTBEAT = 0x02,
+  PA_TX_IDENT = 0x04,
+  PA_TX_STATS = 0x08 /* the tick after each HEARTBEAT, with the counters of that tick's input */
+};
 
 typedef struct pa_module_in {
   int32_t enc;        /* encoder count, free running */
@@ -34,6 +40,10 @@ typedef struct pa_module_in {
   uint8_t lo_hit;     /* the lower switch closed since the last tick ... */
   int32_t lo_hit_enc; /* ... at this encoder count (latched in the encoder interrupt): homing
                        * zeroes there, not where the slider stopped after overrunning it */
+  /* CAN controller state for STATS: the firmware reads the MCP2515 right after it sends
+   * HEARTBEAT, so the values of the tick after it are the ones STATS reports. */
+  uint8_t tec, rec, eflg;
+  uint16_t rx_overflows; /* saturating total since reset */
 } pa_module_in;
 
 typedef struct pa_module_out {
@@ -75,7 +85,11 @@ typedef struct pa_module {
   uint8_t status; /* PA_FLAG_HOMED, LIMIT_LO, LIMIT_HI, TIMEOUT, FAULT */
   uint8_t mode;   /* enum pa_mode */
   uint8_t fb_seq;
-  int16_t pwm; /* last command */
+  uint8_t stats_seq;
+  uint8_t stats_due; /* HEARTBEAT went out on the last tick: STATS on this one */
+  uint8_t tec, rec, eflg;
+  uint16_t rx_overflows; /* as last given in pa_module_in */
+  int16_t pwm;           /* last command */
 } pa_module;
 
 void pa_module_init(pa_module* m, const pa_nano_cfg* cfg);

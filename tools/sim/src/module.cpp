@@ -45,6 +45,7 @@ void SimModule::tick(std::vector<pa_frame>& tx) {
   in.lo_hit = lo_hit_ ? 1 : 0;
   in.lo_hit_enc = lo_hit_enc_;
   lo_hit_ = false;
+  in.rx_overflows = m_.core.rx_overflows;  // a simulated controller has no error counters
   pa_module_out out{};
   pa_module_sync(&m_);
   pa_module_tick(&m_, &in, &out);
@@ -59,7 +60,8 @@ void SimModule::tick(std::vector<pa_frame>& tx) {
     duty_ = out.pwm;
   }
   if (out.refilter) pa_can_filters_for(m_.core.node, &filt_);
-  for (uint8_t b : {uint8_t{PA_TX_FEEDBACK}, uint8_t{PA_TX_HEARTBEAT}, uint8_t{PA_TX_IDENT}}) {
+  for (uint8_t b : {uint8_t{PA_TX_FEEDBACK}, uint8_t{PA_TX_HEARTBEAT}, uint8_t{PA_TX_IDENT},
+                    uint8_t{PA_TX_STATS}}) {
     pa_frame fr;
     if ((out.tx & b) && pa_module_frame(&m_, b, &fr) == 0) tx.push_back(fr);
   }
