@@ -19,6 +19,7 @@ target_compile_options(nano_sim_golden PRIVATE -Wall -Wextra -Werror -Wno-unused
 add_dependencies(nano_sim_golden pinarray_nano_fw)
 set(elf ${PINARRAY_NANO_ELF})
 add_test(NAME simavr.boot COMMAND nano_sim_test ${elf} boot)
+add_test(NAME simavr.stats COMMAND nano_sim_test ${elf} stats)
 add_test(NAME simavr.control COMMAND nano_sim_test ${elf} control 0 0 ${PINARRAY_NANO_CPR})
 # Issue 5's cycle goals (evaluation <= 400, RX interrupt -> accumulator <= 1000 per form): asserted
 # where met, elsewhere a REGRESSION GUARD (measured + 5 %), see docs/bench/firmware.md.
@@ -43,7 +44,7 @@ foreach(mix six random T_DCT1D T_DCT2D T_GABOR1D T_GABOR2D T_RBF T_WAVE)
            COMMAND nano_sim_test ${elf} stream 10000 50 ${PINARRAY_NANO_CPR} ${mix})
   list(APPEND streams simavr.stream_${name})
 endforeach()
-set_tests_properties(simavr.boot simavr.control simavr.cycles_regression simavr.golden
+set_tests_properties(simavr.boot simavr.stats simavr.control simavr.cycles_regression simavr.golden
                      simavr.gauss_asm_equals_c
                      simavr.stream_plan16x16 ${streams}
                      PROPERTIES LABELS "firmware;simavr" TIMEOUT 120)

@@ -12,6 +12,8 @@ enum {
   R_CNF1 = 0x2A,
   R_CANINTE = 0x2B,
   R_CANINTF = 0x2C,
+  R_TEC = 0x1C,
+  R_REC = 0x1D,
   R_EFLG = 0x2D,
   R_TXB0CTRL = 0x30,
   R_RXB0CTRL = 0x60,
@@ -38,6 +40,12 @@ static void reset(mcp_sim* m) {
   m->reg[R_CANCTRL] = 0x87; /* REQOP = configuration, CLKEN, CLKPRE = 8 */
   m->reg[R_CANSTAT] = 0x80;
   update_int(m);
+}
+
+void mcp_sim_set_errors(mcp_sim* m, uint8_t tec, uint8_t rec, uint8_t eflg) {
+  m->reg[R_TEC] = tec;
+  m->reg[R_REC] = rec;
+  m->reg[R_EFLG] = (uint8_t)((m->reg[R_EFLG] & 0xC0) | (eflg & 0x3F)); /* RXnOVR stay the chip's */
 }
 
 int mcp_sim_mode(const mcp_sim* m) {
@@ -71,6 +79,9 @@ static void write_reg(mcp_sim* m, uint8_t a, uint8_t v) {
     case R_EFLG:
       m->reg[a] = (uint8_t)(m->reg[a] & (v | 0x3F)); /* only RXnOVR are clearable */
       return;
+    case R_TEC:
+    case R_REC:
+      return; /* read only: the chip's error counters (mcp_sim_set_errors) */
     default:
       m->reg[a] = v;
   }

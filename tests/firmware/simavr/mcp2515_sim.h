@@ -2,7 +2,8 @@
 /*
  * SPI: RESET, READ, WRITE, BIT MODIFY, READ STATUS, RX STATUS, READ RX BUFFER, LOAD TX BUFFER,
  * RTS. Registers: CNF1-3, CANCTRL/CANSTAT (modes; filters, masks and CNF writable only in
- * configuration mode, as on the chip), CANINTE/CANINTF, EFLG (RX overflows), RXB0/RXB1 with
+ * configuration mode, as on the chip), CANINTE/CANINTF, EFLG (RX overflows; the error bits as
+ * the test sets them), TEC/REC (read only, set by the test), RXB0/RXB1 with
  * BUKT rollover and the six filters / two masks, TXB0-2. INT is low while
  * (CANINTE & CANINTF) != 0. Frames come from the harness (mcp_sim_receive) at exact cycles.
  */
@@ -49,6 +50,8 @@ void mcp_sim_init(mcp_sim* m, avr_t* avr);
 /* A frame finished on the bus now: filter it and store it as the MCP2515 would. Returns 1 if
  * stored, 0 if filtered out, -1 if it was lost to an overflow. */
 int mcp_sim_receive(mcp_sim* m, uint16_t id, uint8_t dlc, const uint8_t* data);
+/* The bus error state the firmware reads back: TEC, REC and EFLG bits 0-5 (EWARN .. TXBO). */
+void mcp_sim_set_errors(mcp_sim* m, uint8_t tec, uint8_t rec, uint8_t eflg);
 /* The mode field of CANSTAT (0 normal, 4 configuration, ...). */
 int mcp_sim_mode(const mcp_sim* m);
 

@@ -134,6 +134,42 @@ static void test_boot(void) {
   }
 }
 
+/* --- stats: the MCP2515's error registers reach the bus one tick after each heartbeat ----- */
+static void test_stats(void) {
+  harness* h = &H;
+  pa_msg hb, st;
+  pa_frame bad = control(99, 127, 0); /* unknown opcode to this node: one reject */
+  int ihb, ist;
+  CHECK(boot(h, 0) == 0, "boot");
+  mcp_sim_set_errors(&h->mcp, 97, 131, 0x15); /* EWARN | TXWAR | TXEP */
+  CHECK(h_send(h, &bad, 5) >= 0, "bad frame not taken");
+  h_run_ms(h, 1100);
+  ihb = find_tx(h, 0, PA_K_HEARTBEAT, &hb);
+  ist = find_tx(h, 0, PA_K_STATS, &st);
+  CHECK(ihb >= 0 && ist > ihb, "STATS after HEARTBEAT: heartbeat #%d stats #%d", ihb, ist);
+  if (ist > ihb && ihb >= 0) {
+    const uint64_t dt = h->mcp.tx[ist].cycle - h->mcp.tx[ihb].cycle;
+    printf("STATS %llu cycles after HEARTBEAT\n", (unsigned long long)dt);
+    CHECK(dt <= 2u * 16u * 16000u, "STATS %llu cycles after HEARTBEAT, want the next tick",
+          (unsigned long long)dt);
+    CHECK(st.node == 127, "stats from node %d", st.node);
+    CHECK(st.f[PA_STATS_TEC] == 97, "TEC %ld", (long)st.f[PA_STATS_TEC]);
+    CHECK(st.f[PA_STATS_REC] == 131, "REC %ld", (long)st.f[PA_STATS_REC]);
+    CHECK(st.f[PA_STATS_EFLG] == 0x15, "EFLG %02lx", (long)st.f[PA_STATS_EFLG]);
+    CHECK(st.f[PA_STATS_RX_OVERFLOWS] == 0, "RX_OVERFLOWS %ld", (long)st.f[PA_STATS_RX_OVERFLOWS]);
+    CHECK(st.f[PA_STATS_REJECTS] == 1, "REJECTS %ld", (long)st.f[PA_STATS_REJECTS]);
+    CHECK(st.f[PA_STATS_SEQ] == 0, "SEQ %ld", (long)st.f[PA_STATS_SEQ]);
+  }
+  /* The next second reads the registers again. */
+  mcp_sim_set_errors(&h->mcp, 0, 5, 0x00);
+  h_run_ms(h, 1000);
+  CHECK(find_tx(h, (uint32_t)ist + 1u, PA_K_STATS, &st) > ist, "no second STATS");
+  CHECK(st.f[PA_STATS_TEC] == 0 && st.f[PA_STATS_REC] == 5 && st.f[PA_STATS_EFLG] == 0,
+        "second STATS %ld %ld %02lx", (long)st.f[PA_STATS_TEC], (long)st.f[PA_STATS_REC],
+        (long)st.f[PA_STATS_EFLG]);
+  CHECK(st.f[PA_STATS_SEQ] == 1, "second SEQ %ld", (long)st.f[PA_STATS_SEQ]);
+}
+
 /* --- closed loop: enable, home, step, feedback, e-stop ----------------------------------- */
 static void test_control(void) {
   harness* h = &H;
@@ -698,7 +734,7 @@ int main(int argc, char** argv) {
   if (argc < 3) {
     fprintf(
         stderr,
-        "usage: %s <firmware.elf> boot|control|cycles|profile|\n"
+        "usage: %s <firmware.elf> boot|stats|control|cycles|profile|\n"
         "       stream [n] [rev/s] [cpr] [six|random|T_<form>|<frames file>] [overflow guard]\n",
         argv[0]);
     return 2;
@@ -708,6 +744,8 @@ int main(int argc, char** argv) {
   if (argc > 5) g_cpr = atoi(argv[5]);
   if (!strcmp(what, "boot")) {
     test_boot();
+  } else if (!strcmp(what, "stats")) {
+    test_stats();
   } else if (!strcmp(what, "control")) {
     test_control();
   } else if (!strcmp(what, "profile")) {
