@@ -7,9 +7,10 @@
 #include <exception>  // std::exception
 #include <utility>    // std::move
 
-#include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
-#include "pinarray/feedback_t.hpp"     // pinarray::feedback_t
-#include "pinarray/status_t.hpp"       // pinarray::status_t
+#include "pinarray/array_state_t.hpp"   // pinarray::array_state_t
+#include "pinarray/feedback_t.hpp"      // pinarray::feedback_t
+#include "pinarray/module_stats_t.hpp"  // pinarray::module_stats_t
+#include "pinarray/status_t.hpp"        // pinarray::status_t
 #include "plan_validate.hpp"  // plan_from_bytes, command_from_bytes, geometry_frames, kMaxPlanItems
 #include "socketcan_bus.hpp"  // SocketCanBus
 
@@ -275,6 +276,18 @@ void Daemon::rx_loop() {
       lcm_->publish(cfg_.prefix + "FEEDBACK", &fb);
       std::lock_guard<std::mutex> lk(mu_);
       ++counters_.feedback_published;
+    } else if (m.kind == PA_K_STATS) {
+      pinarray::module_stats_t st;
+      st.utime = rx.t_ns / 1000;
+      st.node = m.node;
+      st.tec = static_cast<int16_t>(m.f[PA_STATS_TEC]);
+      st.rec = static_cast<int16_t>(m.f[PA_STATS_REC]);
+      st.eflg = static_cast<int16_t>(m.f[PA_STATS_EFLG]);
+      st.rx_overflows = m.f[PA_STATS_RX_OVERFLOWS];
+      st.rejects = m.f[PA_STATS_REJECTS];
+      lcm_->publish(cfg_.prefix + "STATS", &st);
+      std::lock_guard<std::mutex> lk(mu_);
+      ++counters_.stats_published;
     } else if (m.kind == PA_K_HEARTBEAT) {
       if (m.f[PA_HEARTBEAT_VERSION] != PA_PROTOCOL_VERSION ||
           static_cast<uint32_t>(m.f[PA_HEARTBEAT_LAYOUT_HASH]) != PA_LAYOUT_HASH) {

@@ -25,6 +25,7 @@ struct DaemonCounters {
   int64_t plans_rejected = 0;  // plans and commands that failed validation
   int64_t commands_received = 0;
   int64_t feedback_published = 0;
+  int64_t stats_published = 0;       // module_stats_t from STATS frames
   int64_t heartbeat_mismatches = 0;  // module built with another layout version/hash
   int64_t plans_duplicate = 0;  // the same shared-start plan again (multicast repeats): ignored
   int64_t last_plan_id = 0;     // newest plan whose first frame went out, and when (us)

@@ -160,6 +160,18 @@ void SimBus::queue_heartbeat(Module& m, int64_t t) {
   hb.f[PA_HEARTBEAT_UPTIME] = static_cast<int32_t>(((t - m.t_start) / kSecond) & 0xFFFF);
   pa_frame f{};
   if (pa_encode(&hb, &f, nullptr) == PA_OK) m.tx.push_back(Pending{f, t});
+  queue_stats(m, t);
+}
+
+void SimBus::queue_stats(Module& m, int64_t t) {
+  pa_msg st{};  // a simulated controller has no bus errors: TEC, REC, EFLG stay 0
+  st.kind = PA_K_STATS;
+  st.node = m.core.node;
+  st.f[PA_STATS_RX_OVERFLOWS] = m.core.rx_overflows;
+  st.f[PA_STATS_REJECTS] = m.core.rejects;
+  st.f[PA_STATS_SEQ] = m.stats_seq++;
+  pa_frame f{};
+  if (pa_encode(&st, &f, nullptr) == PA_OK) m.tx.push_back(Pending{f, t});
 }
 
 void SimBus::deliver_host(const pa_frame& f, int64_t t) {

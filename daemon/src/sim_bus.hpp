@@ -26,7 +26,7 @@ struct SimConfig {
   int64_t bitrate = 500000;
   int txqueuelen = 10;     // host transmit queue, like a CAN netdev's default txqueuelen
   double tau_s = 0.05;     // actuator time constant of the first-order model
-  bool heartbeat = true;   // each module sends HEARTBEAT about once a second
+  bool heartbeat = true;   // each module sends HEARTBEAT (then STATS) about once a second
   size_t rx_queue = 4096;  // module -> host frames waiting for receive()
   // The simulated controller stands in for hardware that never wakes late: SCHED_FIFO for its
   // thread when permitted (only with the daemon's realtime option).
@@ -86,6 +86,7 @@ class SimBus : public Bus {
     int64_t next_heartbeat;
     int64_t next_feedback;  // 0: none scheduled
     uint8_t fb_seq;
+    uint8_t stats_seq;
     int64_t t_start;
   };
 
@@ -94,7 +95,8 @@ class SimBus : public Bus {
   void deliver_host(const pa_frame& f, int64_t t);
   void queue_feedback(Module& m, int64_t t);
   void queue_ident(Module& m, int64_t t);
-  void queue_heartbeat(Module& m, int64_t t);
+  void queue_heartbeat(Module& m, int64_t t);  // and STATS after it, as the firmware
+  void queue_stats(Module& m, int64_t t);
   void fire_timers(int64_t t);
   int64_t next_timer() const;
 

@@ -1,6 +1,6 @@
 // The daemon over real LCM (UDP multicast, ttl=0) on the simulated bus: a plan reaches the bus
 // with its stamps, and array_state's prediction (worked out off the sending path) is the final
-// shape before the plan is out, and what the modules end at.
+// shape before the plan is out, and what the modules end at; a module's STATS frame reaches LCM.
 #include <gtest/gtest.h>  // TEST, EXPECT_*, ASSERT_*
 #include <unistd.h>       // getpid
 
@@ -13,10 +13,11 @@
 #include <thread>      // std::thread
 #include <vector>      // std::vector
 
-#include "daemon.hpp"                  // Daemon, PlanTrace
-#include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
-#include "pinarray/command_t.hpp"      // pinarray::command_t
-#include "test_helpers.hpp"            // testing_pa::plan, item
+#include "daemon.hpp"                   // Daemon, PlanTrace
+#include "pinarray/array_state_t.hpp"   // pinarray::array_state_t
+#include "pinarray/command_t.hpp"       // pinarray::command_t
+#include "pinarray/module_stats_t.hpp"  // pinarray::module_stats_t
+#include "test_helpers.hpp"             // testing_pa::plan, item
 
 using namespace pinarrayd;
 
@@ -32,6 +33,25 @@ struct ArraySub {
   pinarray::array_state_t last() {
     std::lock_guard<std::mutex> lk(mu);
     return got.empty() ? pinarray::array_state_t{} : got.back();
+  }
+};
+
+struct StatsSub {
+  std::mutex mu;
+  std::vector<pinarray::module_stats_t> got;
+  void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::module_stats_t* s) {
+    std::lock_guard<std::mutex> lk(mu);
+    got.push_back(*s);
+  }
+  // The newest message from a node with at least min_rejects, or node -1.
+  pinarray::module_stats_t from(int node, int min_rejects) {
+    std::lock_guard<std::mutex> lk(mu);
+    for (auto it = got.rbegin(); it != got.rend(); ++it) {
+      if (it->node == node && it->rejects >= min_rejects) return *it;
+    }
+    pinarray::module_stats_t none{};
+    none.node = -1;
+    return none;
   }
 };
 
@@ -160,4 +180,44 @@ TEST(Daemon, PredictionIsTheFinalShapeBeforeThePlanIsOut) {
   }
   done = true;
   rx.join();
+}
+
+TEST(Daemon, ModuleStatsFrameReachesLcm) {
+  Running r(37);
+  ASSERT_EQ(r.start(), "");
+  StatsSub sub;
+  lcm::LCM lc(r.cfg.lcm_url);
+  ASSERT_TRUE(lc.good());
+  lc.subscribe(r.cfg.prefix + "STATS", &StatsSub::on, &sub);
+  std::atomic<bool> done{false};
+  std::thread rx([&] {
+    while (!done) lc.handleTimeout(10);
+  });
+  // Two frames node 1 cannot decode (CONTROL opcode 99). The simulated modules have no
+  // acceptance filter and decode before they look at the node, so every module counts them.
+  pa_frame bad{};
+  bad.id = PA_ID(PA_FC_CONTROL, 1);
+  bad.dlc = 8;
+  bad.data[0] = 99;
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_TRUE(wait_for([&] { return r.d->bus().try_send(bad) == SendResult::Ok; }, 1000));
+  }
+  // Heartbeats (and STATS right after) start 0.25 s in, then every second.
+  const bool got =
+      wait_for([&] { return sub.from(1, 2).node == 1 && sub.from(2, 2).node == 2; }, 3000);
+  done = true;
+  rx.join();
+  ASSERT_TRUE(got) << "no STATS with the rejects from nodes 1 and 2";
+  const pinarray::module_stats_t s1 = sub.from(1, 2), s2 = sub.from(2, 2);
+  EXPECT_EQ(s1.rejects, 2);
+  EXPECT_EQ(s2.rejects, 2);
+  EXPECT_EQ(sub.from(1, 3).node, -1) << "more rejects than frames sent";
+  for (const pinarray::module_stats_t& s : {s1, s2}) {
+    EXPECT_GT(s.utime, 0);
+    EXPECT_EQ(s.tec, 0);  // the simulated controller has no bus errors
+    EXPECT_EQ(s.rec, 0);
+    EXPECT_EQ(s.eflg, 0);
+    EXPECT_EQ(s.rx_overflows, 0);
+  }
+  EXPECT_GE(r.d->counters().stats_published, 2);
 }
