@@ -17,7 +17,8 @@
 namespace pinarrayd {
 
 namespace {
-constexpr int64_t kMaxStartAheadNs = 60000000000LL;  // plan_t.start_utime at most 60 s ahead
+constexpr int64_t kMaxStartAheadNs = 60000000000LL;   // plan_t.start_utime at most 60 s ahead
+constexpr int64_t kStatsKeepaliveNs = 10000000000LL;  // unchanged STATS: published every 10 s
 }  // namespace
 
 Daemon::Daemon(Config cfg) : cfg_(std::move(cfg)) {}
@@ -277,6 +278,17 @@ void Daemon::rx_loop() {
       std::lock_guard<std::mutex> lk(mu_);
       ++counters_.feedback_published;
     } else if (m.kind == PA_K_STATS) {
+      // Every module sends STATS once a second: published when a counter changed, else every
+      // 10 s, so tens of daemons of one array do not flood their shared LCM group.
+      StatsSeen& seen = stats_seen_[m.node & 0x7F];
+      const int32_t now_vals[5] = {m.f[PA_STATS_TEC], m.f[PA_STATS_REC], m.f[PA_STATS_EFLG],
+                                   m.f[PA_STATS_RX_OVERFLOWS], m.f[PA_STATS_REJECTS]};
+      bool changed = !seen.any;
+      for (int k = 0; k < 5; ++k) changed = changed || now_vals[k] != seen.v[k];
+      if (!changed && rx.t_ns - seen.t_ns < kStatsKeepaliveNs) continue;
+      seen.any = true;
+      seen.t_ns = rx.t_ns;
+      for (int k = 0; k < 5; ++k) seen.v[k] = now_vals[k];
       pinarray::module_stats_t st;
       st.utime = rx.t_ns / 1000;
       st.node = m.node;

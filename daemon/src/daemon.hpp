@@ -121,6 +121,13 @@ class Daemon {
   // The newest accepted plan with a shared start: (plan_id, start_utime). Senders repeat such a
   // plan to reach every daemon over lossy multicast; a repeat must not restart it.
   int64_t shared_plan_id_ = 0, shared_plan_start_ = 0;
+  // The last STATS published per node (receive thread only).
+  struct StatsSeen {
+    bool any = false;
+    int64_t t_ns = 0;
+    int32_t v[5] = {0, 0, 0, 0, 0};  // TEC, REC, EFLG, RX_OVERFLOWS, REJECTS
+  };
+  StatsSeen stats_seen_[128];
   int suppressed_rejects_ = 0;
 };
 
