@@ -49,9 +49,13 @@ if(TARGET pinarrayd)
 endif()
 
 # The daemons backend: 1 ... 38 pinarrayd processes on real LCM, in real time (about 80 s).
+# Alone on the machine: 38 SCHED_FIFO daemons next to another fleet and the rest of ctest -j2
+# on two cores once measured a single daemon's wave 35 ms off (not reproduced alone or beside
+# one other fleet); a real-time measurement needs the host it measures.
 if(TARGET pinarrayd)
   add_executable(test_sim_fleet test_fleet.cpp)
   target_link_libraries(test_sim_fleet PRIVATE pinarray_experiments GTest::gtest_main)
   target_compile_options(test_sim_fleet PRIVATE ${PINARRAY_WARNINGS})
-  gtest_discover_tests(test_sim_fleet PROPERTIES LABELS "sim;long;daemons" TIMEOUT 300)
+  gtest_discover_tests(test_sim_fleet PROPERTIES LABELS "sim;long;daemons" TIMEOUT 300
+                                                 RUN_SERIAL TRUE)
 endif()
