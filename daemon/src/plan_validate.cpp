@@ -128,8 +128,9 @@ bool encode_exact(const pa_msg& m, pa_frame* f, std::string* reason) {
 
 namespace {
 
-// One plan item -> frame, or why not.
-bool item_to_frame(const pinarray::plan_item_t& it, size_t idx, const Layout& layout, pa_frame* f,
+// One plan item -> frame, or why not. layout null: the item is for a module of another bus;
+// everything but its node's place in this bus's layout is checked (all buses reject alike).
+bool item_to_frame(const pinarray::plan_item_t& it, size_t idx, const Layout* layout, pa_frame* f,
                    std::string* reason) {
   const std::string who = item_name(idx, it.kind);
   if (it.kind <= PA_K_NONE || it.kind >= PA_K_COUNT) {
@@ -166,7 +167,7 @@ bool item_to_frame(const pinarray::plan_item_t& it, size_t idx, const Layout& la
     *reason = who + ": CFG_GEOMETRY needs a node";
     return false;
   }
-  if (!term && kind != PA_K_CFG_ASSIGN && it.node != 0 && !layout.has_node(it.node)) {
+  if (layout && !term && kind != PA_K_CFG_ASSIGN && it.node != 0 && !layout->has_node(it.node)) {
     *reason = who + ": node " + std::to_string(it.node) + " is not in the array layout";
     return false;
   }
@@ -312,13 +313,9 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
       it.node = node_of[static_cast<size_t>(it.node - 1)];
       if (it.node == 0) {  // a module of another bus: its slot stays empty here
         pa_frame f{};
-        std::string why;
-        pinarray::plan_item_t probe = p.items[i];
-        probe.node = 1;  // still check the fields: a bad plan is rejected on every bus alike
-        Layout any;
-        any.modules.push_back(ModulePlace{1, 0, 0});
-        if (!item_to_frame(probe, i, any, &f, &why)) {
-          r.reason = why;
+        pinarray::plan_item_t other = p.items[i];
+        other.node = 1;  // a valid node id: the module number itself may exceed 127
+        if (!item_to_frame(other, i, nullptr, &f, &r.reason)) {
           out.clear();
           return r;
         }
@@ -327,7 +324,7 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
       }
     }
     pa_frame f{};
-    if (!item_to_frame(it, i, layout, &f, &r.reason)) {
+    if (!item_to_frame(it, i, &layout, &f, &r.reason)) {
       out.clear();
       return r;
     }

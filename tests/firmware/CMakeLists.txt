@@ -8,6 +8,7 @@ target_link_libraries(pinarray_motor_model PUBLIC m)
 add_executable(test_nano_logic test_module.cpp test_term_fast.cpp term_eval_ref.c)
 # term_tables.h (the tables' declarations) is private to firmware/src.
 target_include_directories(test_nano_logic PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                   ${CMAKE_SOURCE_DIR}/tests/protocol
                                                    ${PROJECT_SOURCE_DIR}/firmware/src)
 target_link_libraries(test_nano_logic PRIVATE pinarray_nano_logic pinarray_motor_model
                                               nlohmann_json::nlohmann_json GTest::gtest_main)

@@ -9,24 +9,12 @@
 #include "pinarray/module_core.h"  // pa_core, pa_core_handle, pa_core_apply
 #include "pinarray/term_eval.h"    // pa_eval, pa_eval_data, pa_cos_q15, pa_gauss_q15
 #include "term_eval_ref.h"         // pa_ref_eval, pa_ref_cos_q15, pa_ref_gauss_q15
+#include "random_term.hpp"         // testing_pa::random_term
 #include "term_tables.h"           // pa_cos_table, pa_gauss_table
 
 namespace {
 
-// A term with every field uniform over its raw range.
-pa_msg random_term(uint8_t kind, std::mt19937_64& rng) {
-  pa_msg m{};
-  m.kind = kind;
-  int i = 0;
-#define PA_X_RAND(k, name, s, w, g, lo, hi, sc, u, doc)                           \
-  if (kind == PA_K_##k) {                                                         \
-    std::uniform_int_distribution<long long> d((long long)(lo), (long long)(hi)); \
-    m.f[i++] = static_cast<int32_t>(static_cast<uint32_t>(d(rng)));               \
-  }
-  PA_FIELDS(PA_X_RAND)
-#undef PA_X_RAND
-  return m;
-}
+using testing_pa::random_term;
 
 // Envelope codes near the modules (small widths, nearby centres) so the Gaussian paths run,
 // not only their early "far away" exits.

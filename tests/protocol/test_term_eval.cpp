@@ -9,6 +9,7 @@
 
 #include "pinarray/term_eval.h"  // pa_eval, pa_geom_init, pa_cos_q15, pa_gauss_q15
 #include "reference_eval.hpp"    // reference_eval
+#include "random_term.hpp"       // testing_pa::random_term
 
 namespace {
 
@@ -44,20 +45,7 @@ double bound(const pa_msg& t) {
   }
 }
 
-// A term with every field uniform over its raw range.
-pa_msg random_term(uint8_t kind, std::mt19937_64& rng) {
-  pa_msg m{};
-  m.kind = kind;
-  int i = 0;
-#define PA_X_RAND(k, name, s, w, g, lo, hi, sc, u, doc)                           \
-  if (kind == PA_K_##k) {                                                         \
-    std::uniform_int_distribution<long long> d((long long)(lo), (long long)(hi)); \
-    m.f[i++] = static_cast<int32_t>(static_cast<uint32_t>(d(rng)));               \
-  }
-  PA_FIELDS(PA_X_RAND)
-#undef PA_X_RAND
-  return m;
-}
+using testing_pa::random_term;
 
 struct Size {
   int cols, rows, terms;
