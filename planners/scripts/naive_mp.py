@@ -58,7 +58,7 @@ def dict1d(N, min_scale=0.5, hop=0.5, fold=2, bins=2.0, min_bins=1):
     return out
 
 
-def _axis(s, extent, hop, bins_2d):
+def _axis(s, extent, hop, bins_2d, min_bins_2d):
     if math.isinf(s):
         Lf = 1
         while Lf < extent:
@@ -66,16 +66,16 @@ def _axis(s, extent, hop, bins_2d):
         if Lf < 16:
             Lf *= 2
         return [0.0], Lf
-    Lf = 8
-    while Lf < bins_2d * s:
+    Lf = 1
+    while (Lf < bins_2d * s or Lf < min_bins_2d) and Lf < 256:
         Lf *= 2
-    Lf = min(256, Lf)
     step = max(1, _lround(hop * s))
     return [float(p) for p in range(0, extent, step)], Lf
 
 
-def dict2d(R, C, min_scale=0.5, hop=0.5, bins_2d=4.0):
-    """[(s, px, py, kx array, ky array)] of the 2-D dictionary."""
+def dict2d(R, C, min_scale=0.5, hop=1.0, bins_2d=2.0, min_bins_2d=1):
+    """[(s, px, py, kx array, ky array)] of the 2-D dictionary (planners/src/mp2d.cpp, MpDictionary's
+    2-D defaults: positions hop * s apart, bins 1 / Lf, Lf the power of two >= bins_2d * s)."""
     out = []
     smax = max(min_scale, min(max(R, C) / 4.0, 8.0))
     scales = []
@@ -85,8 +85,8 @@ def dict2d(R, C, min_scale=0.5, hop=0.5, bins_2d=4.0):
         s *= 2
     scales.append(math.inf)
     for s in scales:
-        px, Lfx = _axis(s, C, hop, bins_2d)
-        py, Lfy = _axis(s, R, hop, bins_2d)
+        px, Lfx = _axis(s, C, hop, bins_2d, min_bins_2d)
+        py, Lfy = _axis(s, R, hop, bins_2d, min_bins_2d)
         kx = np.arange(Lfx // 2 + 1) / Lfx
         ky = np.arange(Lfy) / Lfy
         ky = np.where(ky >= 0.5, ky - 1.0, ky)
@@ -123,13 +123,24 @@ def best1d(r, D):
     return best
 
 
+def _support(p, s, n):
+    """Indices of an axis where the envelope gauss_pi(i - p, s) is nonzero (all for s = inf)."""
+    i = np.arange(n)
+    return i if math.isinf(s) else i[gauss_pi(i - p, s) > 0]
+
+
 def best2d(r, R, C, D):
-    y, x = np.divmod(np.arange(R * C), C)
+    """The largest energy any atom of D removes from r (each atom summed over its nonzero
+    support, the rectangle of its envelope), and that atom (a, s, px, py, kx, ky, phi)."""
     best = (0.0, None)
+    r2 = np.asarray(r, dtype=float).reshape(R, C)
     for s, px, py, kx, ky in D:
+        xs, ys = _support(px, s, C), _support(py, s, R)
+        Y, X = np.meshgrid(ys, xs, indexing="ij")
+        y, x = Y.ravel(), X.ravel()
         e = gauss_pi(x - px, s) * gauss_pi(y - py, s)
         KX, KY = np.meshgrid(kx, ky)
-        E, a, phi = pair_energy(r, e[None, :], np.outer(KX.ravel(), x) + np.outer(KY.ravel(), y))
+        E, a, phi = pair_energy(r2[y, x], e[None, :], np.outer(KX.ravel(), x) + np.outer(KY.ravel(), y))
         j = int(np.argmax(E))
         if E[j] > best[0]:
             best = (E[j], (a[j], s, px, py, KX.ravel()[j], KY.ravel()[j], phi[j]))

@@ -1,10 +1,18 @@
-// Matching pursuit with 2-D Gabor atoms over (x, y): windowed 2-D FFTs per scale and position,
-// local updates after each atom, and the mp2d planner on top of it.
-#include <algorithm>  // std::clamp
-#include <cmath>      // std::exp2
+// Matching pursuit with 2-D Gabor atoms over (x, y): separable windowed transforms (a short-time
+// transform along x per row, then one along y per (x position, kx) column), local updates after
+// each atom, and the mp2d planner on top of it.
+#include <algorithm>  // std::clamp, std::fill, std::max, std::min
+#include <cmath>      // std::exp2, std::ceil, std::lround
 #include <complex>    // std::complex
+#include <cstring>    // std::memset
+#include <map>        // std::map
+#include <memory>     // std::shared_ptr
+#include <mutex>      // std::mutex, std::lock_guard
+#include <tuple>      // std::tuple
 
-#include "fftw_util.hpp"  // R2C
+#include <fftw3.h>  // fftw_plan_guru_split_dft(_r2c), fftw_execute_split_dft(_r2c)
+
+#include "fftw_util.hpp"  // fftw_lock
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp2d, QuantRun
 #include "pinarray/planners/mp.hpp"
@@ -13,194 +21,451 @@ namespace pinarray::planners {
 
 using cd = std::complex<double>;
 
-static inline double pair_energy2(double qu, double qv, double S0, cd Z) {
-  const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
-  const double det = uu * vv - uv * uv;
-  if (det > 1e-12 * S0 * S0) return (vv * qu * qu - 2.0 * uv * qu * qv + uu * qv * qv) / det;
-  return uu >= vv ? (uu > 0 ? qu * qu / uu : 0.0) : qv * qv / vv;
+namespace {
+
+// At most this many transforms per FFTW call (bounds the scratch buffers; full recomputations
+// are cut into chunks of window rows / positions).
+constexpr int kBatch = 2048;
+
+// fftw_malloc'd doubles (SIMD aligned, so every execution has the alignment the plans were made
+// with).
+struct FftwBuf {
+  double* p = nullptr;
+  size_t n = 0;
+  FftwBuf() = default;
+  FftwBuf(const FftwBuf&) = delete;
+  FftwBuf& operator=(const FftwBuf&) = delete;
+  ~FftwBuf() { fftw_free(p); }
+  double* get(size_t want) {
+    if (want > n) {
+      fftw_free(p);
+      n = std::max(want, 2 * n);
+      p = fftw_alloc_real(n);
+    }
+    return p;
+  }
+};
+
+// One axis of a block: per position the window (the envelope's support clipped to the array,
+// or the whole axis for the cosines), folded onto Lf bins by the index inside the window, so
+// bin j is the correlation with e^{-2 pi i j (x - o0) / Lf}.
+struct Axis {
+  int extent = 0, L = 0, Lf = 1, h = 0, step = 1, npos = 0;
+  bool full = false;
+  std::vector<int> pos, o0, m0, m1;  // position, window origin, valid m range [m0, m1)
+  std::vector<double> g;             // npos x L envelope (0 outside the array)
+  std::vector<int> cls;              // clipping class of each position
+  std::vector<double> S;             // per class: sum g^2
+  std::vector<cd> Z;                 // per class x Lf: sum g^2 e^{i 4 pi j m / Lf}
+  // Positions whose window touches [c0, c0 + len): [first, last).
+  std::pair<int, int> touched(int c0, int len) const {
+    if (full) return {0, 1};
+    int a = npos, b = 0;
+    for (int i = 0; i < npos; ++i)
+      if (o0[static_cast<size_t>(i)] < c0 + len && c0 < o0[static_cast<size_t>(i)] + L) {
+        a = std::min(a, i);
+        b = i + 1;
+      }
+    return {a, std::max(a, b)};
+  }
+};
+
+// Per block: s, both axes and the quadratic form of every atom's energy, per y class, y bin and
+// column c = jx * npx + ix: E = qa qu^2 + qb qu qv + qc qv^2 (qu + i qv the conjugate
+// correlation) is the energy of the best phase (pair_energy: the Gram inverse, or the 1-D fit
+// where the cosine and sine parts are collinear).
+struct BlockLayout {
+  double s = kInf;
+  Axis ax, ay;
+  int ncx = 1, ncols = 0;
+  std::vector<double> qa, qb, qc;  // [cls_y][jy][c]
+};
+
+struct PlanKey {
+  bool r2c;
+  int Lf, count;
+  bool operator<(const PlanKey& o) const {
+    return std::tie(r2c, Lf, count) < std::tie(o.r2c, o.Lf, o.count);
+  }
+};
+
+// The dictionary's tables for one (rows, cols, dictionary), shared by every engine of that size,
+// and the batched FFTW plans (split real / imaginary arrays, `count` transforms of length Lf at
+// stride count: element k of transform i at k * count + i). FFTW runs a plan on other split
+// arrays only if their imaginary part is as far from the real part as when it was planned, so
+// every engine's scratch holds the imaginary parts `sep` doubles after the real ones.
+struct Layout {
+  int rows = 0, cols = 0;
+  size_t sep = 0;  // >= Lf * count of any transform batch of this layout
+  std::vector<BlockLayout> blocks;
+  mutable std::mutex mu;
+  mutable std::map<PlanKey, fftw_plan> plans;
+  mutable FftwBuf pin, pz;  // planning arrays (FFTW_ESTIMATE does not touch them)
+  Layout() = default;
+  Layout(const Layout&) = delete;
+  Layout& operator=(const Layout&) = delete;
+  ~Layout() {
+    std::lock_guard<std::mutex> g(detail::fftw_lock());
+    for (auto& kv : plans) fftw_destroy_plan(kv.second);
+  }
+  fftw_plan plan(bool r2c, int Lf, int count) const {
+    std::lock_guard<std::mutex> g(mu);
+    fftw_plan& p = plans[{r2c, Lf, count}];
+    if (p) return p;
+    std::lock_guard<std::mutex> gf(detail::fftw_lock());
+    fftw_iodim dim{Lf, count, count}, many{count, 1, 1};
+    double *in = pin.get(sep), *z = pz.get(2 * sep);
+    // fftw_malloc'd like the engines' scratch: the same alignment.
+    if (r2c)
+      p = fftw_plan_guru_split_dft_r2c(1, &dim, 1, &many, in, z, z + sep, FFTW_ESTIMATE);
+    else
+      p = fftw_plan_guru_split_dft(1, &dim, 1, &many, z, z + sep, z, z + sep, FFTW_ESTIMATE);
+    return p;
+  }
+};
+
+int pow2_at_least(double v) {
+  int n = 1;
+  while (n < v && n < 256) n *= 2;
+  return n;
 }
 
+void make_axis(Axis& a, double s, int extent, const MpDictionary& d) {
+  a.extent = extent;
+  if (!(s < kInf)) {
+    a.full = true;
+    a.L = extent;
+    a.Lf = 1;
+    while (a.Lf < extent) a.Lf *= 2;
+    if (a.Lf < 16) a.Lf *= 2;  // small arrays: twice the frequencies (zero padding)
+    a.h = 0;
+    a.step = extent;
+  } else {
+    // The window is the envelope's support |x - p| < 4 s / sqrt(pi) (clipped to the array), so
+    // an atom touches only the windows it overlaps; bins 1 / Lf apart, Lf the power of two
+    // >= max(bins_2d * s, min_bins_2d), at most 256 (KX, KY are in 1/256 turn).
+    int h = std::max(0, static_cast<int>(std::ceil(gauss_pi_radius(s))) - 1);
+    while (gauss_pi(h + 1, s) > 0) ++h;
+    while (h > 0 && !(gauss_pi(h, s) > 0)) --h;
+    a.L = 2 * h + 1;
+    a.h = h;
+    a.Lf = pow2_at_least(std::max(d.bins_2d * s, static_cast<double>(d.min_bins_2d)));
+    a.step = std::max(1, static_cast<int>(std::lround(d.hop_2d * s)));
+  }
+  for (int p = 0; p < extent; p += a.step) a.pos.push_back(a.full ? 0 : p);
+  a.npos = static_cast<int>(a.pos.size());
+  a.g.assign(static_cast<size_t>(a.npos) * static_cast<size_t>(a.L), 0.0);
+  std::map<std::pair<int, int>, int> classes;  // (clipped left, clipped right) -> class
+  for (int i = 0; i < a.npos; ++i) {
+    const int p = a.pos[static_cast<size_t>(i)];
+    const int o0 = a.full ? 0 : p - a.h;
+    const int m0 = std::max(0, -o0), m1 = std::min(a.L, extent - o0);
+    a.o0.push_back(o0);
+    a.m0.push_back(m0);
+    a.m1.push_back(m1);
+    double* g = a.g.data() + static_cast<size_t>(i) * static_cast<size_t>(a.L);
+    for (int m = m0; m < m1; ++m) g[m] = gauss_pi(o0 + m - p, s);
+    const auto key = std::make_pair(m0, a.L - m1);
+    auto it = classes.find(key);
+    if (it == classes.end()) {
+      it = classes.emplace(key, static_cast<int>(a.S.size())).first;
+      double S = 0;
+      for (int m = m0; m < m1; ++m) S += g[m] * g[m];
+      a.S.push_back(S);
+      for (int j = 0; j < a.Lf; ++j) {
+        cd z = 0;
+        for (int m = m0; m < m1; ++m)
+          if (g[m] != 0) z += g[m] * g[m] * std::polar(1.0, 4 * kPi * double(j) * m / a.Lf);
+        a.Z.push_back(z);
+      }
+    }
+    a.cls.push_back(it->second);
+  }
+}
+
+void make_forms(BlockLayout& b) {
+  const Axis &ax = b.ax, &ay = b.ay;
+  b.ncx = ax.Lf / 2 + 1;
+  b.ncols = b.ncx * ax.npos;
+  const size_t n = ay.S.size() * static_cast<size_t>(ay.Lf) * static_cast<size_t>(b.ncols);
+  b.qa.assign(n, 0.0);
+  b.qb.assign(n, 0.0);
+  b.qc.assign(n, 0.0);
+  for (size_t cy = 0; cy < ay.S.size(); ++cy)
+    for (int jy = 0; jy < ay.Lf; ++jy)
+      for (int jx = 0; jx < b.ncx; ++jx)
+        for (int ix = 0; ix < ax.npos; ++ix) {
+          const int cx = ax.cls[static_cast<size_t>(ix)];
+          const double S0 = ax.S[static_cast<size_t>(cx)] * ay.S[cy];
+          const cd Z = ax.Z[static_cast<size_t>(cx * ax.Lf + jx)] * ay.Z[cy * ay.Lf + jy];
+          const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
+          const double det = uu * vv - uv * uv;
+          const size_t k = (cy * ay.Lf + jy) * b.ncols + jx * ax.npos + ix;
+          if (det > 1e-12 * S0 * S0) {
+            b.qa[k] = vv / det;
+            b.qb[k] = -2.0 * uv / det;
+            b.qc[k] = uu / det;
+          } else if (uu >= vv) {
+            b.qa[k] = uu > 0 ? 1.0 / uu : 0.0;
+          } else {
+            b.qc[k] = 1.0 / vv;
+          }
+        }
+}
+
+std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionary& d) {
+  auto L = std::make_shared<Layout>();
+  L->rows = rows;
+  L->cols = cols;
+  std::vector<double> scales;
+  // Default widest scale: a quarter of the array, at most 8 modules (then the cosines).
+  const double smax = d.max_scale > 0
+                          ? d.max_scale
+                          : std::max(d.min_scale, std::min(std::max(rows, cols) / 4.0, 8.0));
+  for (double s = d.min_scale; s <= smax * (1 + 1e-9); s *= 2) scales.push_back(s);
+  if (d.cosines) scales.push_back(kInf);
+  for (double s : scales) {
+    BlockLayout b;
+    b.s = s;
+    make_axis(b.ax, s, cols, d);
+    make_axis(b.ay, s, rows, d);
+    make_forms(b);
+    // Batches hold at most max(kBatch, one row's or one window row's transforms).
+    const size_t most = static_cast<size_t>(std::max({kBatch, rows, b.ncols}));
+    L->sep = std::max(L->sep, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
+    L->blocks.push_back(std::move(b));
+  }
+  L->sep = (L->sep + 7) / 8 * 8;  // keeps the imaginary part SIMD aligned too
+  return L;
+}
+
+// Process-wide: the first engine of a size builds the tables, the next ones share them.
+std::shared_ptr<const Layout> layout_for(int rows, int cols, const MpDictionary& d) {
+  using Key = std::tuple<int, int, double, double, double, double, int, bool>;
+  static std::mutex mu;
+  // Never destroyed: a layout's destructor takes FFTW's lock, which may be gone at exit.
+  static auto& cache = *new std::map<Key, std::shared_ptr<const Layout>>;
+  const Key k{rows, cols, d.min_scale, d.max_scale, d.hop_2d, d.bins_2d, d.min_bins_2d, d.cosines};
+  {
+    std::lock_guard<std::mutex> g(mu);
+    auto it = cache.find(k);
+    if (it != cache.end()) return it->second;
+  }
+  auto L = build_layout(rows, cols, d);
+  std::lock_guard<std::mutex> g(mu);
+  return cache.emplace(k, L).first->second;
+}
+
+// dst[i] += w src[i]
+__attribute__((target_clones("default", "avx2"))) void axpy(double* __restrict dst,
+                                                            const double* __restrict src, double w,
+                                                            int n) {
+  for (int i = 0; i < n; ++i) dst[i] += w * src[i];
+}
+
+// Energy of every atom of one y bin over n columns; the running maximum over y bins per column.
+__attribute__((target_clones("default", "avx2"))) void energies(
+    const double* __restrict re, const double* __restrict im, const double* __restrict qa,
+    const double* __restrict qb, const double* __restrict qc, int n, double jy,
+    double* __restrict emax, double* __restrict jbest) {
+  for (int i = 0; i < n; ++i) {
+    const double qu = re[i], qv = -im[i];
+    const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
+    const bool gt = e > emax[i];
+    emax[i] = gt ? e : emax[i];
+    jbest[i] = gt ? jy : jbest[i];
+  }
+}
+
+}  // namespace
+
 struct Mp2D::Impl {
-  // One axis of a block: window length, FFT length, and per position the clipped window.
-  struct Axis {
-    int L = 0, Lf = 0, h = 0;
-    bool full = false;
-    std::vector<int> pos;
-    std::vector<int> o0;                 // first array index of the window at each position
-    std::vector<std::vector<double>> g;  // envelope over [o0, o0 + L) clipped (0 outside)
-    std::vector<double> S;               // sum of g^2
-    std::vector<std::vector<cd>> Z;      // sum g^2 e^{i 4 pi j x / Lf}, j < Lf
-  };
-  struct Block {
-    double s = kInf;
-    Axis ax, ay;
-    detail::R2C* fft = nullptr;
-    std::vector<double> bestE;  // per window iy * nx + ix
-    std::vector<int> bestJ;     // jy * (Lfx/2+1) + jx
+  struct State {
+    std::vector<double> Are, Aim;  // x transforms: [y][c], c = jx * npx + ix
+    std::vector<double> bestE;     // per window iy * npx + ix
+    std::vector<int> bestJ;        // jy * ncx + jx
+    std::vector<double> rowE;      // per window row: the maximum of bestE, at rowI
+    std::vector<int> rowI;
     double maxE = -1;
     int maxI = 0;
   };
   int rows = 0, cols = 0;
-  MpDictionary dict;
+  std::shared_ptr<const Layout> lay;
   Eigen::VectorXd r;
-  std::vector<Block> blocks;
-  std::map<std::pair<int, int>, std::unique_ptr<detail::R2C>> ffts;
+  std::vector<double> rT;  // the residual x major (column x contiguous over y)
+  std::vector<State> st;
+  FftwBuf fin, fz;  // fold input; split complex: real at fz, imaginary at fz + sep
+  std::vector<double> emax, jbest, wbest;
+  std::vector<int> wj;
 
-  void make_axis(Axis& a, double s, int extent, double hop) {
-    if (!(s < kInf)) {
-      a.full = true;
-      a.L = extent;
-      a.Lf = 1;
-      while (a.Lf < extent) a.Lf *= 2;
-      if (a.Lf < 16) a.Lf *= 2;  // small arrays: twice the frequencies (zero padding)
-      a.h = 0;
-    } else {
-      // The window is the envelope's support |x - p| < 4 s / sqrt(pi) (clipped to the array), so
-      // an atom touches only the windows it overlaps; bins 1 / Lf apart, Lf the power of two
-      // >= max(bins_2d * s, 8), at most 256 (KX, KY are in 1/256 turn).
-      int h = std::max(0, static_cast<int>(std::ceil(gauss_pi_radius(s))) - 1);
-      while (gauss_pi(h + 1, s) > 0) ++h;
-      while (h > 0 && !(gauss_pi(h, s) > 0)) --h;
-      a.L = 2 * h + 1;
-      a.h = h;
-      a.Lf = 8;
-      while (a.Lf < dict.bins_2d * s) a.Lf *= 2;
-      a.Lf = std::min(256, a.Lf);
+  void init() {
+    fin.get(lay->sep);
+    fz.get(2 * lay->sep);
+    st.resize(lay->blocks.size());
+    for (size_t bi = 0; bi < st.size(); ++bi) {
+      const BlockLayout& b = lay->blocks[bi];
+      State& s = st[bi];
+      s.Are.assign(static_cast<size_t>(rows) * static_cast<size_t>(b.ncols), 0.0);
+      s.Aim.assign(s.Are.size(), 0.0);
+      s.bestE.assign(static_cast<size_t>(b.ax.npos) * static_cast<size_t>(b.ay.npos), 0.0);
+      s.bestJ.assign(s.bestE.size(), 0);
+      s.rowE.assign(static_cast<size_t>(b.ay.npos), 0.0);
+      s.rowI.assign(static_cast<size_t>(b.ay.npos), 0);
     }
-    const int step = (s < kInf) ? std::max(1, static_cast<int>(std::lround(hop * s))) : extent;
-    for (int p = 0; p < extent; p += step) a.pos.push_back(s < kInf ? p : 0);
-    for (int p : a.pos) {
-      const int o0 = a.full ? 0 : p - a.h;
-      a.o0.push_back(o0);
-      std::vector<double> g(static_cast<size_t>(a.L), 0.0);
-      double S = 0;
-      for (int m = 0; m < a.L; ++m) {
-        const int x = o0 + m;
-        if (x < 0 || x >= extent) continue;
-        g[static_cast<size_t>(m)] = gauss_pi(x - p, s);
-        S += g[static_cast<size_t>(m)] * g[static_cast<size_t>(m)];
+  }
+
+  void transpose_all() {
+    rT.resize(static_cast<size_t>(rows) * static_cast<size_t>(cols));
+    for (int y = 0; y < rows; ++y)
+      for (int x = 0; x < cols; ++x)
+        rT[static_cast<size_t>(x) * rows + static_cast<size_t>(y)] = r(y * cols + x);
+  }
+
+  // x transforms of rows [ya, yb) at positions [ia, ib) into A.
+  void x_step(size_t bi, int ia, int ib, int ya, int yb) {
+    const BlockLayout& b = lay->blocks[bi];
+    const Axis& a = b.ax;
+    State& s = st[bi];
+    const int nr = yb - ya, Lf = a.Lf, npx = a.npos;
+    if (nr <= 0 || ib <= ia) return;
+    const int chunk = std::max(1, kBatch / nr);
+    for (int i0 = ia; i0 < ib; i0 += chunk) {
+      const int i1 = std::min(ib, i0 + chunk), count = (i1 - i0) * nr;
+      const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
+      double* in = fin.p;
+      std::memset(in, 0, n * sizeof(double));
+      for (int ix = i0; ix < i1; ++ix) {
+        const size_t ii = static_cast<size_t>(ix);
+        const double* g = a.g.data() + ii * static_cast<size_t>(a.L);
+        double* col = in + static_cast<size_t>((ix - i0) * nr);
+        for (int m = a.m0[ii]; m < a.m1[ii]; ++m)
+          axpy(col + static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count),
+               rT.data() + static_cast<size_t>(a.o0[ii] + m) * static_cast<size_t>(rows) +
+                   static_cast<size_t>(ya),
+               g[m], nr);
       }
-      std::vector<cd> Z(static_cast<size_t>(a.Lf));
-      for (int j = 0; j < a.Lf; ++j) {
-        cd z = 0;
-        for (int m = 0; m < a.L; ++m) {
-          const double w = g[static_cast<size_t>(m)];
-          if (w != 0) z += w * w * std::polar(1.0, 4 * kPi * double(j) * (o0 + m) / a.Lf);
+      const double *ore = in, *oim = nullptr;
+      if (Lf > 1) {
+        double *pr = fz.p, *pi = fz.p + lay->sep;
+        fftw_execute_split_dft_r2c(lay->plan(true, Lf, count), in, pr, pi);
+        ore = pr;
+        oim = pi;
+      }
+      for (int jx = 0; jx < b.ncx; ++jx)
+        for (int ix = i0; ix < i1; ++ix) {
+          const size_t src = static_cast<size_t>(jx) * static_cast<size_t>(count) +
+                             static_cast<size_t>((ix - i0) * nr);
+          const size_t c = static_cast<size_t>(jx * npx + ix);
+          for (int yl = 0; yl < nr; ++yl) {
+            const size_t dst = static_cast<size_t>(ya + yl) * static_cast<size_t>(b.ncols) + c;
+            s.Are[dst] = ore[src + static_cast<size_t>(yl)];
+            s.Aim[dst] = oim ? oim[src + static_cast<size_t>(yl)] : 0.0;
+          }
         }
-        Z[static_cast<size_t>(j)] = z;
-      }
-      a.g.push_back(std::move(g));
-      a.S.push_back(S);
-      a.Z.push_back(std::move(Z));
     }
   }
 
-  void build() {
-    std::vector<double> scales;
-    // Default widest scale: a quarter of the array, at most 8 modules (then the cosines).
-    const double smax = dict.max_scale > 0
-                            ? dict.max_scale
-                            : std::max(dict.min_scale, std::min(std::max(rows, cols) / 4.0, 8.0));
-    for (double s = dict.min_scale; s <= smax * (1 + 1e-9); s *= 2) scales.push_back(s);
-    if (dict.cosines) scales.push_back(kInf);
-    for (double s : scales) {
-      Block b;
-      b.s = s;
-      make_axis(b.ax, s, cols, dict.hop);
-      make_axis(b.ay, s, rows, dict.hop);
-      auto& f = ffts[{b.ax.Lf, b.ay.Lf}];
-      if (!f) f = std::make_unique<detail::R2C>(b.ax.Lf, b.ay.Lf);
-      b.fft = f.get();
-      b.bestE.assign(b.ax.pos.size() * b.ay.pos.size(), 0.0);
-      b.bestJ.assign(b.bestE.size(), 0);
-      blocks.push_back(std::move(b));
-    }
-  }
-
-  void window(Block& b, int ix, int iy) {
+  // y transforms and energies of windows [ya, yb) x [ia, ib) (window indices), from A.
+  void y_step(size_t bi, int ia, int ib, int ya, int yb) {
+    const BlockLayout& b = lay->blocks[bi];
     const Axis &ax = b.ax, &ay = b.ay;
-    const int Lfx = ax.Lf, Lfy = ay.Lf, ncx = Lfx / 2 + 1;
-    const int x0 = ax.o0[static_cast<size_t>(ix)], y0 = ay.o0[static_cast<size_t>(iy)];
-    const auto& gx = ax.g[static_cast<size_t>(ix)];
-    const auto& gy = ay.g[static_cast<size_t>(iy)];
-    // Folded by the array index (x mod Lfx, y mod Lfy): bin (jx, jy) of the FFT is then the
-    // correlation itself, no twiddle per bin.
-    double* in = b.fft->in;
-    std::fill(in, in + Lfx * Lfy, 0.0);
-    const int kx0 = ((x0 % Lfx) + Lfx) % Lfx;
-    for (int my = 0, ky = ((y0 % Lfy) + Lfy) % Lfy; my < ay.L;
-         ++my, ky = ky + 1 == Lfy ? 0 : ky + 1) {
-      const int y = y0 + my;
-      const double wy = gy[static_cast<size_t>(my)];
-      if (wy == 0 || y < 0 || y >= rows) continue;
-      double* row = in + ky * Lfx;
-      const double* rr = r.data() + y * cols;
-      for (int mx = 0, kx = kx0; mx < ax.L; ++mx, kx = kx + 1 == Lfx ? 0 : kx + 1) {
-        const int x = x0 + mx;
-        const double wx = gx[static_cast<size_t>(mx)];
-        if (wx == 0 || x < 0 || x >= cols) continue;
-        row[kx] += rr[x] * wx * wy;
-      }
-    }
-    b.fft->run();
-    const double S0 = ax.S[static_cast<size_t>(ix)] * ay.S[static_cast<size_t>(iy)];
-    const auto& Zx = ax.Z[static_cast<size_t>(ix)];
-    const auto& Zy = ay.Z[static_cast<size_t>(iy)];
-    double best = 0;
-    int bj = 0;
-    const double tiny = 1e-12 * S0 * S0;
-    for (int jy = 0; jy < Lfy; ++jy) {
-      const cd zy = Zy[static_cast<size_t>(jy)];  // Z[j] is already at frequency 2 j / Lf
-      const cd* X = b.fft->out + jy * ncx;
-      for (int jx = 0; jx < ncx; ++jx) {
-        // pair_energy2 without its division: e > best <=> num > best det (det > 0).
-        const double qu = X[jx].real(), qv = -X[jx].imag();
-        const cd Z = Zx[static_cast<size_t>(jx)] * zy;
-        const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
-        const double det = uu * vv - uv * uv;
-        if (det > tiny) {
-          const double num = vv * qu * qu - 2.0 * uv * qu * qv + uu * qv * qv;
-          if (num > best * det) {
-            best = num / det;
-            bj = jy * ncx + jx;
-          }
-        } else {
-          const double e = pair_energy2(qu, qv, S0, Z);
-          if (e > best) {
-            best = e;
-            bj = jy * ncx + jx;
+    State& s = st[bi];
+    const int npx = ax.npos, w = ib - ia, nsel = b.ncx * w, Lf = ay.Lf;
+    if (w <= 0 || yb <= ya) return;
+    // Columns (jx, ia..ib) are contiguous in A: one run when all positions are selected.
+    const bool one_run = w == npx;
+    const int runs = one_run ? 1 : b.ncx, run_len = one_run ? nsel : w;
+    const int chunk = std::max(1, kBatch / nsel);
+    emax.resize(static_cast<size_t>(nsel));
+    jbest.resize(static_cast<size_t>(nsel));
+    wbest.resize(static_cast<size_t>(w));
+    wj.resize(static_cast<size_t>(w));
+    for (int i0 = ya; i0 < yb; i0 += chunk) {
+      const int i1 = std::min(yb, i0 + chunk), count = (i1 - i0) * nsel;
+      const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
+      double *Fr = fz.p, *Fi = fz.p + lay->sep;
+      std::memset(Fr, 0, n * sizeof(double));
+      std::memset(Fi, 0, n * sizeof(double));
+      for (int iy = i0; iy < i1; ++iy) {
+        const size_t ii = static_cast<size_t>(iy);
+        const double* g = ay.g.data() + ii * static_cast<size_t>(ay.L);
+        for (int m = ay.m0[ii]; m < ay.m1[ii]; ++m) {
+          const size_t row = static_cast<size_t>(ay.o0[ii] + m) * static_cast<size_t>(b.ncols);
+          const size_t dst = static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count) +
+                             static_cast<size_t>((iy - i0) * nsel);
+          for (int k = 0; k < runs; ++k) {
+            const size_t c = row + static_cast<size_t>(k * npx + ia);
+            const size_t d = dst + static_cast<size_t>(k * run_len);
+            axpy(Fr + d, s.Are.data() + c, g[m], run_len);
+            axpy(Fi + d, s.Aim.data() + c, g[m], run_len);
           }
         }
       }
+      if (Lf > 1) fftw_execute_split_dft(lay->plan(false, Lf, count), Fr, Fi, Fr, Fi);
+      for (int iy = i0; iy < i1; ++iy) {
+        const size_t cy = static_cast<size_t>(ay.cls[static_cast<size_t>(iy)]);
+        std::fill(emax.begin(), emax.end(), 0.0);
+        std::fill(jbest.begin(), jbest.end(), 0.0);
+        for (int jy = 0; jy < Lf; ++jy) {
+          const size_t f = static_cast<size_t>(jy) * static_cast<size_t>(count) +
+                           static_cast<size_t>((iy - i0) * nsel);
+          const size_t q = (cy * static_cast<size_t>(Lf) + static_cast<size_t>(jy)) *
+                           static_cast<size_t>(b.ncols);
+          for (int k = 0; k < runs; ++k) {
+            const size_t qk = q + static_cast<size_t>(k * npx + ia);
+            const size_t fk = f + static_cast<size_t>(k * run_len);
+            energies(Fr + fk, Fi + fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk,
+                     run_len, jy, emax.data() + k * run_len, jbest.data() + k * run_len);
+          }
+        }
+        // Best over kx per window: the first (jy, jx) in the dictionary's order on ties.
+        std::fill(wbest.begin(), wbest.end(), 0.0);
+        std::fill(wj.begin(), wj.end(), 0);
+        for (int jx = 0; jx < b.ncx; ++jx)
+          for (int t = 0; t < w; ++t) {
+            const size_t k = static_cast<size_t>(jx * w + t);
+            const int j = static_cast<int>(jbest[k]) * b.ncx + jx;
+            if (emax[k] > wbest[static_cast<size_t>(t)] ||
+                (emax[k] == wbest[static_cast<size_t>(t)] && emax[k] > 0 &&
+                 j < wj[static_cast<size_t>(t)])) {
+              wbest[static_cast<size_t>(t)] = emax[k];
+              wj[static_cast<size_t>(t)] = j;
+            }
+          }
+        for (int t = 0; t < w; ++t) {
+          const size_t wi = static_cast<size_t>(iy * npx + ia + t);
+          s.bestE[wi] = wbest[static_cast<size_t>(t)];
+          s.bestJ[wi] = wj[static_cast<size_t>(t)];
+        }
+      }
     }
-    const size_t wi = static_cast<size_t>(iy) * ax.pos.size() + static_cast<size_t>(ix);
-    b.bestE[wi] = best;
-    b.bestJ[wi] = bj;
-  }
-
-  void block_max(Block& b) {
-    b.maxE = -1;
-    for (size_t i = 0; i < b.bestE.size(); ++i)
-      if (b.bestE[i] > b.maxE) {
-        b.maxE = b.bestE[i];
-        b.maxI = static_cast<int>(i);
+    for (int iy = ya; iy < yb; ++iy) {
+      double m = -1;
+      int mi = 0;
+      for (int ix = 0; ix < npx; ++ix) {
+        const int wi = iy * npx + ix;
+        if (s.bestE[static_cast<size_t>(wi)] > m) {
+          m = s.bestE[static_cast<size_t>(wi)];
+          mi = wi;
+        }
+      }
+      s.rowE[static_cast<size_t>(iy)] = m;
+      s.rowI[static_cast<size_t>(iy)] = mi;
+    }
+    s.maxE = -1;
+    for (int iy = 0; iy < ay.npos; ++iy)
+      if (s.rowE[static_cast<size_t>(iy)] > s.maxE) {
+        s.maxE = s.rowE[static_cast<size_t>(iy)];
+        s.maxI = s.rowI[static_cast<size_t>(iy)];
       }
   }
 
   void all() {
-    for (auto& b : blocks) {
-      for (int iy = 0; iy < static_cast<int>(b.ay.pos.size()); ++iy)
-        for (int ix = 0; ix < static_cast<int>(b.ax.pos.size()); ++ix) window(b, ix, iy);
-      block_max(b);
-    }
-  }
-
-  // Positions of an axis whose window touches [c0, c0 + len).
-  static void touched(const Axis& a, int c0, int len, std::vector<int>& out) {
-    out.clear();
-    for (int i = 0; i < static_cast<int>(a.pos.size()); ++i) {
-      const int o0 = a.o0[static_cast<size_t>(i)];
-      if (a.full || (o0 < c0 + len && c0 < o0 + a.L)) out.push_back(i);
+    transpose_all();
+    for (size_t bi = 0; bi < st.size(); ++bi) {
+      const BlockLayout& b = lay->blocks[bi];
+      x_step(bi, 0, b.ax.npos, 0, rows);
+      y_step(bi, 0, b.ax.npos, 0, b.ay.npos);
     }
   }
 };
@@ -209,9 +474,9 @@ Mp2D::Mp2D(const Eigen::VectorXd& signal, int rows, int cols, const MpDictionary
     : impl_(new Impl) {
   impl_->rows = rows;
   impl_->cols = cols;
-  impl_->dict = dict;
+  impl_->lay = layout_for(rows, cols, dict);
   impl_->r = signal;
-  impl_->build();
+  impl_->init();
   impl_->all();
 }
 Mp2D::~Mp2D() = default;
@@ -225,8 +490,8 @@ void Mp2D::reset(const Eigen::VectorXd& residual) {
 
 long Mp2D::atoms() const {
   long n = 0;
-  for (const auto& b : impl_->blocks)
-    n += static_cast<long>(b.bestE.size()) * (b.ax.Lf / 2 + 1) * b.ay.Lf;
+  for (const auto& b : impl_->lay->blocks)
+    n += static_cast<long>(b.ax.npos) * b.ay.npos * b.ncx * b.ay.Lf;
   return n;
 }
 
@@ -256,22 +521,21 @@ Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const 
 }
 
 Mp2DMatch Mp2D::match() const {
-  const Impl::Block* bb = nullptr;
-  for (const auto& b : impl_->blocks)
-    if (!bb || b.maxE > bb->maxE) bb = &b;
-  if (!bb || bb->maxE <= 0) return {};
-  const size_t nx = bb->ax.pos.size();
-  const int wi = bb->maxI;
-  const int ix = static_cast<int>(static_cast<size_t>(wi) % nx),
-            iy = static_cast<int>(static_cast<size_t>(wi) / nx);
-  const int ncx = bb->ax.Lf / 2 + 1;
-  const int bj = bb->bestJ[static_cast<size_t>(wi)];
-  const int jx = bj % ncx, jy = bj / ncx;
-  double ky = double(jy) / bb->ay.Lf;
+  const auto& I = *impl_;
+  size_t bb = I.st.size();
+  for (size_t bi = 0; bi < I.st.size(); ++bi)
+    if (bb == I.st.size() || I.st[bi].maxE > I.st[bb].maxE) bb = bi;
+  if (bb == I.st.size() || I.st[bb].maxE <= 0) return {};
+  const BlockLayout& b = I.lay->blocks[bb];
+  const int wi = I.st[bb].maxI;
+  const int ix = wi % b.ax.npos, iy = wi / b.ax.npos;
+  const int bj = I.st[bb].bestJ[static_cast<size_t>(wi)];
+  const int jx = bj % b.ncx, jy = bj / b.ncx;
+  double ky = double(jy) / b.ay.Lf;
   if (ky >= 0.5) ky -= 1.0;
-  const double px = bb->s < kInf ? bb->ax.pos[static_cast<size_t>(ix)] : 0.0;
-  const double py = bb->s < kInf ? bb->ay.pos[static_cast<size_t>(iy)] : 0.0;
-  return fit(bb->s, px, py, double(jx) / bb->ax.Lf, ky);
+  const double px = b.s < kInf ? b.ax.pos[static_cast<size_t>(ix)] : 0.0;
+  const double py = b.s < kInf ? b.ay.pos[static_cast<size_t>(iy)] : 0.0;
+  return fit(b.s, px, py, double(jx) / b.ax.Lf, ky);
 }
 
 Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
@@ -281,6 +545,11 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
   double dp = env ? std::max(0.5, 0.25 * best.atom.s) : 0.0;
   double dk = env ? 0.25 / std::max(1.0, best.atom.s) : 0.5 / std::max(impl_->rows, impl_->cols);
   double dls = env ? 0.5 : 0.0;
+  // Near kx, ky = 1/2 a narrow atom's cosine and sine parts are almost collinear, and the least
+  // squares fit reaches a little more energy with an amplitude no frame can carry (A is at most
+  // 32767 / 16384 strokes): the quantized plan then repeats a clamped, useless frame. The pursuit
+  // keeps to amplitudes a frame can send.
+  const double amax = std::max(best.atom.a, 32767.0 / kAmpPerStroke);
   for (int round = 0; round < 4; ++round) {
     bool improved = true;
     for (int it = 0; improved && it < 3; ++it) {
@@ -298,7 +567,7 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
             if (g.s < 0.45 || g.s > 100.0) continue;
           }
           const Mp2DMatch t = fit(g.s, g.px, g.py, g.kx, g.ky);
-          if (t.energy > best.energy * (1 + 1e-12)) {
+          if (t.energy > best.energy * (1 + 1e-12) && t.atom.a <= amax) {
             best = t;
             improved = true;
           }
@@ -314,18 +583,23 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
 
 void Mp2D::subtract(const Rect& rc, const double* delta) {
   auto& I = *impl_;
-  for (int j = 0; j < rc.h; ++j)
-    for (int i = 0; i < rc.w; ++i) {
-      const int x = rc.x0 + i, y = rc.y0 + j;
-      if (x >= 0 && x < I.cols && y >= 0 && y < I.rows) I.r(y * I.cols + x) -= delta[j * rc.w + i];
+  const int x0 = std::max(0, rc.x0), x1 = std::min(I.cols, rc.x0 + rc.w);
+  const int y0 = std::max(0, rc.y0), y1 = std::min(I.rows, rc.y0 + rc.h);
+  if (x1 <= x0 || y1 <= y0) return;
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x) {
+      const double v = I.r(y * I.cols + x) - delta[(y - rc.y0) * rc.w + (x - rc.x0)];
+      I.r(y * I.cols + x) = v;
+      I.rT[static_cast<size_t>(x) * I.rows + static_cast<size_t>(y)] = v;
     }
-  std::vector<int> tx, ty;
-  for (auto& b : I.blocks) {
-    Impl::touched(b.ax, rc.x0, rc.w, tx);
-    Impl::touched(b.ay, rc.y0, rc.h, ty);
-    for (int iy : ty)
-      for (int ix : tx) I.window(b, ix, iy);
-    I.block_max(b);
+  // Only the changed rows' x transforms at the positions whose window overlaps the rectangle,
+  // then those columns' y transforms at the window rows that overlap it.
+  for (size_t bi = 0; bi < I.st.size(); ++bi) {
+    const BlockLayout& b = I.lay->blocks[bi];
+    const auto tx = b.ax.touched(x0, x1 - x0);
+    const auto ty = b.ay.touched(y0, y1 - y0);
+    I.x_step(bi, tx.first, tx.second, y0, y1);
+    I.y_step(bi, tx.first, tx.second, ty.first, ty.second);
   }
 }
 
@@ -381,6 +655,25 @@ struct Mp2DEngine {
     if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
       msg = alt;
       c.swap(c2);
+    }
+    double e0 = 0;
+    for (double v : rhu) e0 += v * v;
+    if (msg.f[PA_T_GABOR2D_A] == 0 || !(sse_hu(rhu, c) < e0)) {
+      // What is left is a few hu the fitted phase cannot reach at amplitude +-1 or more (e.g.
+      // the peak's last hu): every phase of the same atom, the best that lowers the error.
+      pa_msg t = msg;
+      double best = e0;
+      for (int32_t ph = 0; ph < 128; ++ph) {
+        t.f[PA_T_GABOR2D_PHI] = ph;
+        fit_amplitude(t, PA_T_GABOR2D_A, rhu, eval, c2);
+        const double e = sse_hu(rhu, c2);
+        if (t.f[PA_T_GABOR2D_A] != 0 && e < best) {
+          best = e;
+          msg = t;
+          c.swap(c2);
+        }
+      }
+      if (!(best < e0)) return false;
     }
     return msg.f[PA_T_GABOR2D_A] != 0;
   }

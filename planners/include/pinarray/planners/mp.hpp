@@ -21,7 +21,8 @@ namespace pinarray::planners {
 // apart keep the 4x4 and 16x16 message counts of the earlier, 2x denser dictionary (bins
 // 1 / (4.5 s)) with half its atoms; positions one scale apart (hop 1) would halve them again but
 // lose OMP's 4x4 parabola (6 -> 12 messages to 20 %). 2-D (Mp2D): per axis the same support
-// window, clipped to the array, and bins j / Lf, Lf the power of two >= max(bins_2d * s, 8).
+// window, clipped to the array, positions max(1, round(hop_2d * s)) apart and bins j / Lf, Lf the
+// power of two >= max(bins_2d * s, min_bins_2d) (see mp2d.cpp for why this lean grid).
 struct MpDictionary {
   double min_scale = 0.5;
   double max_scale = 0.0;
@@ -29,7 +30,9 @@ struct MpDictionary {
   int fold = 2;
   double bins = 2.0;
   int min_bins = 1;
-  double bins_2d = 4.0;
+  double hop_2d = 1.0;
+  double bins_2d = 2.0;
+  int min_bins_2d = 1;
   bool cosines = true;
 };
 
