@@ -36,4 +36,4 @@ target_compile_options(bench_planners PRIVATE ${PINARRAY_WARNINGS})
 
 # The matching pursuit's inner loops (window fills, filter banks, quadratic forms) are written to
 # be vectorized; -O2's cheap cost model leaves them scalar.
-set_source_files_properties(src/mp.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+set_source_files_properties(src/mp.cpp src/mp2d.cpp PROPERTIES COMPILE_OPTIONS "-O3")

@@ -25,7 +25,7 @@ namespace {
 
 // At most this many transforms per FFTW call (bounds the scratch buffers; full recomputations
 // are cut into chunks of window rows / positions).
-constexpr int kBatch = 2048;
+constexpr int kBatch = 512;
 
 // fftw_malloc'd doubles (SIMD aligned, so every execution has the alignment the plans were made
 // with).
@@ -123,6 +123,14 @@ struct Layout {
     return p;
   }
 };
+
+// Batches are padded (zeros) to a multiple of 8 transforms, so that every row of a batch is as
+// aligned as its start, and to an odd multiple of 8: rows a power of two apart share cache sets
+// (FFTW takes 4x longer over 2048 transforms of 16 points at stride 2048 than at stride 2056).
+int pad(int count) {
+  const int n = (count + 7) / 8;
+  return 8 * (n % 2 ? n : n + 1);
+}
 
 int pow2_at_least(double v) {
   int n = 1;
@@ -231,7 +239,7 @@ std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionar
     make_axis(b.ay, s, rows, d);
     make_forms(b);
     // Batches hold at most max(kBatch, one row's or one window row's transforms).
-    const size_t most = static_cast<size_t>(std::max({kBatch, rows, b.ncols}));
+    const size_t most = static_cast<size_t>(pad(std::max({kBatch, rows, b.ncols})));
     L->sep = std::max(L->sep, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
     L->blocks.push_back(std::move(b));
   }
@@ -281,10 +289,10 @@ __attribute__((target_clones("default", "avx2"))) void energies(
 
 struct Mp2D::Impl {
   struct State {
-    std::vector<double> Are, Aim;  // x transforms: [y][c], c = jx * npx + ix
-    std::vector<double> bestE;     // per window iy * npx + ix
-    std::vector<int> bestJ;        // jy * ncx + jx
-    std::vector<double> rowE;      // per window row: the maximum of bestE, at rowI
+    std::unique_ptr<double[]> Are, Aim;  // x transforms: [y][c], c = jx * npx + ix
+    std::vector<double> bestE;           // per window iy * npx + ix
+    std::vector<int> bestJ;              // jy * ncx + jx
+    std::vector<double> rowE;            // per window row: the maximum of bestE, at rowI
     std::vector<int> rowI;
     double maxE = -1;
     int maxI = 0;
@@ -305,8 +313,9 @@ struct Mp2D::Impl {
     for (size_t bi = 0; bi < st.size(); ++bi) {
       const BlockLayout& b = lay->blocks[bi];
       State& s = st[bi];
-      s.Are.assign(static_cast<size_t>(rows) * static_cast<size_t>(b.ncols), 0.0);
-      s.Aim.assign(s.Are.size(), 0.0);
+      // Not initialised: every x transform is written before it is read.
+      s.Are.reset(new double[static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
+      s.Aim.reset(new double[static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
       s.bestE.assign(static_cast<size_t>(b.ax.npos) * static_cast<size_t>(b.ay.npos), 0.0);
       s.bestJ.assign(s.bestE.size(), 0);
       s.rowE.assign(static_cast<size_t>(b.ay.npos), 0.0);
@@ -330,7 +339,7 @@ struct Mp2D::Impl {
     if (nr <= 0 || ib <= ia) return;
     const int chunk = std::max(1, kBatch / nr);
     for (int i0 = ia; i0 < ib; i0 += chunk) {
-      const int i1 = std::min(ib, i0 + chunk), count = (i1 - i0) * nr;
+      const int i1 = std::min(ib, i0 + chunk), count = pad((i1 - i0) * nr);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
       double* in = fin.p;
       std::memset(in, 0, n * sizeof(double));
@@ -351,17 +360,21 @@ struct Mp2D::Impl {
         ore = pr;
         oim = pi;
       }
-      for (int jx = 0; jx < b.ncx; ++jx)
-        for (int ix = i0; ix < i1; ++ix) {
+      // Into A[y][jx * npx + ix]: contiguous writes, reads nr apart.
+      for (int yl = 0; yl < nr; ++yl) {
+        double* __restrict are = s.Are.get() + static_cast<size_t>(ya + yl) * b.ncols;
+        double* __restrict aim = s.Aim.get() + static_cast<size_t>(ya + yl) * b.ncols;
+        for (int jx = 0; jx < b.ncx; ++jx) {
           const size_t src = static_cast<size_t>(jx) * static_cast<size_t>(count) +
-                             static_cast<size_t>((ix - i0) * nr);
-          const size_t c = static_cast<size_t>(jx * npx + ix);
-          for (int yl = 0; yl < nr; ++yl) {
-            const size_t dst = static_cast<size_t>(ya + yl) * static_cast<size_t>(b.ncols) + c;
-            s.Are[dst] = ore[src + static_cast<size_t>(yl)];
-            s.Aim[dst] = oim ? oim[src + static_cast<size_t>(yl)] : 0.0;
+                             static_cast<size_t>(yl - i0 * nr);
+          const int c0 = jx * npx;
+          for (int ix = i0; ix < i1; ++ix) {
+            const size_t k = src + static_cast<size_t>(ix * nr);
+            are[c0 + ix] = ore[k];
+            aim[c0 + ix] = oim ? oim[k] : 0.0;
           }
         }
+      }
     }
   }
 
@@ -381,7 +394,7 @@ struct Mp2D::Impl {
     wbest.resize(static_cast<size_t>(w));
     wj.resize(static_cast<size_t>(w));
     for (int i0 = ya; i0 < yb; i0 += chunk) {
-      const int i1 = std::min(yb, i0 + chunk), count = (i1 - i0) * nsel;
+      const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
       double *Fr = fz.p, *Fi = fz.p + lay->sep;
       std::memset(Fr, 0, n * sizeof(double));
@@ -396,8 +409,8 @@ struct Mp2D::Impl {
           for (int k = 0; k < runs; ++k) {
             const size_t c = row + static_cast<size_t>(k * npx + ia);
             const size_t d = dst + static_cast<size_t>(k * run_len);
-            axpy(Fr + d, s.Are.data() + c, g[m], run_len);
-            axpy(Fi + d, s.Aim.data() + c, g[m], run_len);
+            axpy(Fr + d, s.Are.get() + c, g[m], run_len);
+            if (ax.Lf > 1) axpy(Fi + d, s.Aim.get() + c, g[m], run_len);  // else real
           }
         }
       }
@@ -535,7 +548,30 @@ Mp2DMatch Mp2D::match() const {
   if (ky >= 0.5) ky -= 1.0;
   const double px = b.s < kInf ? b.ax.pos[static_cast<size_t>(ix)] : 0.0;
   const double py = b.s < kInf ? b.ay.pos[static_cast<size_t>(iy)] : 0.0;
-  return fit(b.s, px, py, double(jx) / b.ax.Lf, ky);
+  // Amplitude and phase in closed form from this atom's correlation (its window's y transform
+  // of column (ix, jx) at bin jy) and its Gram matrix: no sum over the atom's support.
+  const Axis &ax = b.ax, &ay = b.ay;
+  const size_t uy = static_cast<size_t>(iy), c = static_cast<size_t>(jx * ax.npos + ix);
+  const double* g = ay.g.data() + uy * static_cast<size_t>(ay.L);
+  cd X = 0;
+  for (int m = ay.m0[uy]; m < ay.m1[uy]; ++m) {
+    const size_t row = static_cast<size_t>(ay.o0[uy] + m) * static_cast<size_t>(b.ncols) + c;
+    X += g[m] * cd(I.st[bb].Are[row], I.st[bb].Aim[row]) *
+         std::polar(1.0, -2 * kPi * double((jy * m) % ay.Lf) / ay.Lf);
+  }
+  const int cx = ax.cls[static_cast<size_t>(ix)], cy = ay.cls[uy];
+  const double S0 = ax.S[static_cast<size_t>(cx)] * ay.S[static_cast<size_t>(cy)];
+  const cd Z =
+      ax.Z[static_cast<size_t>(cx * ax.Lf + jx)] * ay.Z[static_cast<size_t>(cy * ay.Lf + jy)];
+  const PhaseFit f = solve_phase(X.real(), -X.imag(), 0.5 * (S0 + Z.real()), 0.5 * (S0 - Z.real()),
+                                 0.5 * Z.imag());
+  // The correlation is relative to the window's origin (x0, y0): phi = phi' - theta(x0, y0).
+  const double th0 =
+      double(jx) * ax.o0[static_cast<size_t>(ix)] / ax.Lf + double(jy) * ay.o0[uy] / ay.Lf;
+  Mp2DMatch m;
+  m.atom = {f.a, b.s, px, py, double(jx) / ax.Lf, ky, f.phi - th0 - std::floor(f.phi - th0)};
+  m.energy = f.energy;
+  return m;
 }
 
 Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
