@@ -271,6 +271,28 @@ __attribute__((target_clones("default", "avx2"))) void axpy(double* __restrict d
   for (int i = 0; i < n; ++i) dst[i] += w * src[i];
 }
 
+// Per window t: the larger of its best so far and kx bin jx's best (y bin jbest[t]), with its
+// index jy * ncx + jx (as a double: the same lanes as the energies).
+__attribute__((target_clones("default", "avx2"))) void best_of(const double* __restrict e,
+                                                               const double* __restrict jbest,
+                                                               double ncx, double jx, int n,
+                                                               double* __restrict wbest,
+                                                               double* __restrict wj) {
+  for (int t = 0; t < n; ++t) {
+    const double et = e[t], wb = wbest[t], jn = jbest[t] * ncx + jx, jo = wj[t];
+    // Two selects on one condition are not if-converted by GCC 12; a 0/1 factor is (exact:
+    // the indices are small integers).
+    const double gt = et > wb ? 1.0 : 0.0;
+    wbest[t] = et > wb ? et : wb;
+    wj[t] = jo + gt * (jn - jo);
+  }
+}
+
+// dst[i] = src[i * stride]
+void gather(double* __restrict dst, const double* __restrict src, int stride, int n) {
+  for (int i = 0; i < n; ++i) dst[i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
+}
+
 // Energy of every atom of one y bin over n columns; the running maximum over y bins per column.
 __attribute__((target_clones("default", "avx2"))) void energies(
     const double* __restrict re, const double* __restrict im, const double* __restrict qa,
@@ -279,9 +301,10 @@ __attribute__((target_clones("default", "avx2"))) void energies(
   for (int i = 0; i < n; ++i) {
     const double qu = re[i], qv = -im[i];
     const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
-    const bool gt = e > emax[i];
-    emax[i] = gt ? e : emax[i];
-    jbest[i] = gt ? jy : jbest[i];
+    const double em = emax[i], jo = jbest[i];
+    const double gt = e > em ? 1.0 : 0.0;  // see best_of
+    emax[i] = e > em ? e : em;
+    jbest[i] = jo + gt * (jy - jo);
   }
 }
 
@@ -300,15 +323,23 @@ struct Mp2D::Impl {
   int rows = 0, cols = 0;
   std::shared_ptr<const Layout> lay;
   Eigen::VectorXd r;
+  int rs = 0;              // rT's column stride: pad(rows), not a power of two (cache sets)
   std::vector<double> rT;  // the residual x major (column x contiguous over y)
   std::vector<State> st;
-  FftwBuf fin, fz;  // fold input; split complex: real at fz, imaginary at fz + sep
+  // Scratch of this thread's engines (used only inside one call): fold input, and split complex
+  // batches, real at fz, imaginary at fz + sep.
+  static FftwBuf& scratch_in() {
+    thread_local FftwBuf b;
+    return b;
+  }
+  static FftwBuf& scratch_z() {
+    thread_local FftwBuf b;
+    return b;
+  }
   std::vector<double> emax, jbest, wbest;
-  std::vector<int> wj;
+  std::vector<double> wj;
 
   void init() {
-    fin.get(lay->sep);
-    fz.get(2 * lay->sep);
     st.resize(lay->blocks.size());
     for (size_t bi = 0; bi < st.size(); ++bi) {
       const BlockLayout& b = lay->blocks[bi];
@@ -324,55 +355,59 @@ struct Mp2D::Impl {
   }
 
   void transpose_all() {
-    rT.resize(static_cast<size_t>(rows) * static_cast<size_t>(cols));
+    rs = pad(rows);
+    rT.resize(static_cast<size_t>(rs) * static_cast<size_t>(cols));
     for (int y = 0; y < rows; ++y)
       for (int x = 0; x < cols; ++x)
-        rT[static_cast<size_t>(x) * rows + static_cast<size_t>(y)] = r(y * cols + x);
+        rT[static_cast<size_t>(x) * rs + static_cast<size_t>(y)] = r(y * cols + x);
   }
 
-  // x transforms of rows [ya, yb) at positions [ia, ib) into A.
+  // x transforms of rows [ya, yb) at positions [ia, ib) into A. In a batch, transform
+  // (ix - i0) * nrp + (y - ya): one position's rows together (the fold runs along y), nrp an odd
+  // multiple of 8 >= nr so that reading them back across positions does not hit one cache set.
   void x_step(size_t bi, int ia, int ib, int ya, int yb) {
     const BlockLayout& b = lay->blocks[bi];
     const Axis& a = b.ax;
     State& s = st[bi];
-    const int nr = yb - ya, Lf = a.Lf, npx = a.npos;
+    const int nr = yb - ya, Lf = a.Lf, npx = a.npos, nrp = pad(nr);
     if (nr <= 0 || ib <= ia) return;
-    const int chunk = std::max(1, kBatch / nr);
+    const int chunk = std::max(1, kBatch / nrp);
     for (int i0 = ia; i0 < ib; i0 += chunk) {
-      const int i1 = std::min(ib, i0 + chunk), count = pad((i1 - i0) * nr);
+      const int i1 = std::min(ib, i0 + chunk), count = pad((i1 - i0) * nrp);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      double* in = fin.p;
+      double* in = scratch_in().get(lay->sep);
       std::memset(in, 0, n * sizeof(double));
       for (int ix = i0; ix < i1; ++ix) {
         const size_t ii = static_cast<size_t>(ix);
         const double* g = a.g.data() + ii * static_cast<size_t>(a.L);
-        double* col = in + static_cast<size_t>((ix - i0) * nr);
+        double* col = in + static_cast<size_t>((ix - i0) * nrp);
         for (int m = a.m0[ii]; m < a.m1[ii]; ++m)
           axpy(col + static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count),
-               rT.data() + static_cast<size_t>(a.o0[ii] + m) * static_cast<size_t>(rows) +
+               rT.data() + static_cast<size_t>(a.o0[ii] + m) * static_cast<size_t>(rs) +
                    static_cast<size_t>(ya),
                g[m], nr);
       }
       const double *ore = in, *oim = nullptr;
       if (Lf > 1) {
-        double *pr = fz.p, *pi = fz.p + lay->sep;
+        double* pr = scratch_z().get(2 * lay->sep);
+        double* pi = pr + lay->sep;
         fftw_execute_split_dft_r2c(lay->plan(true, Lf, count), in, pr, pi);
         ore = pr;
         oim = pi;
       }
-      // Into A[y][jx * npx + ix]: contiguous writes, reads nr apart.
+      // Into A[y][jx * npx + ix]: contiguous writes, reads nrp apart.
       for (int yl = 0; yl < nr; ++yl) {
-        double* __restrict are = s.Are.get() + static_cast<size_t>(ya + yl) * b.ncols;
-        double* __restrict aim = s.Aim.get() + static_cast<size_t>(ya + yl) * b.ncols;
+        double* are = s.Are.get() + static_cast<size_t>(ya + yl) * b.ncols;
+        double* aim = s.Aim.get() + static_cast<size_t>(ya + yl) * b.ncols;
         for (int jx = 0; jx < b.ncx; ++jx) {
-          const size_t src = static_cast<size_t>(jx) * static_cast<size_t>(count) +
-                             static_cast<size_t>(yl - i0 * nr);
-          const int c0 = jx * npx;
-          for (int ix = i0; ix < i1; ++ix) {
-            const size_t k = src + static_cast<size_t>(ix * nr);
-            are[c0 + ix] = ore[k];
-            aim[c0 + ix] = oim ? oim[k] : 0.0;
-          }
+          const size_t src =
+              static_cast<size_t>(jx) * static_cast<size_t>(count) + static_cast<size_t>(yl);
+          const size_t dst = static_cast<size_t>(jx * npx + i0);
+          gather(are + dst, ore + src, nrp, i1 - i0);
+          if (oim)
+            gather(aim + dst, oim + src, nrp, i1 - i0);
+          else
+            std::fill(aim + dst, aim + dst + (i1 - i0), 0.0);
         }
       }
     }
@@ -396,7 +431,8 @@ struct Mp2D::Impl {
     for (int i0 = ya; i0 < yb; i0 += chunk) {
       const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      double *Fr = fz.p, *Fi = fz.p + lay->sep;
+      double* Fr = scratch_z().get(2 * lay->sep);
+      double* Fi = Fr + lay->sep;
       std::memset(Fr, 0, n * sizeof(double));
       std::memset(Fi, 0, n * sizeof(double));
       for (int iy = i0; iy < i1; ++iy) {
@@ -431,24 +467,16 @@ struct Mp2D::Impl {
                      run_len, jy, emax.data() + k * run_len, jbest.data() + k * run_len);
           }
         }
-        // Best over kx per window: the first (jy, jx) in the dictionary's order on ties.
+        // Best over kx per window (an exact tie keeps the lower kx).
         std::fill(wbest.begin(), wbest.end(), 0.0);
-        std::fill(wj.begin(), wj.end(), 0);
+        std::fill(wj.begin(), wj.end(), 0.0);
         for (int jx = 0; jx < b.ncx; ++jx)
-          for (int t = 0; t < w; ++t) {
-            const size_t k = static_cast<size_t>(jx * w + t);
-            const int j = static_cast<int>(jbest[k]) * b.ncx + jx;
-            if (emax[k] > wbest[static_cast<size_t>(t)] ||
-                (emax[k] == wbest[static_cast<size_t>(t)] && emax[k] > 0 &&
-                 j < wj[static_cast<size_t>(t)])) {
-              wbest[static_cast<size_t>(t)] = emax[k];
-              wj[static_cast<size_t>(t)] = j;
-            }
-          }
+          best_of(emax.data() + jx * w, jbest.data() + jx * w, b.ncx, jx, w, wbest.data(),
+                  wj.data());
         for (int t = 0; t < w; ++t) {
           const size_t wi = static_cast<size_t>(iy * npx + ia + t);
           s.bestE[wi] = wbest[static_cast<size_t>(t)];
-          s.bestJ[wi] = wj[static_cast<size_t>(t)];
+          s.bestJ[wi] = static_cast<int>(wj[static_cast<size_t>(t)]);
         }
       }
     }
@@ -626,7 +654,7 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
     for (int x = x0; x < x1; ++x) {
       const double v = I.r(y * I.cols + x) - delta[(y - rc.y0) * rc.w + (x - rc.x0)];
       I.r(y * I.cols + x) = v;
-      I.rT[static_cast<size_t>(x) * I.rows + static_cast<size_t>(y)] = v;
+      I.rT[static_cast<size_t>(x) * I.rs + static_cast<size_t>(y)] = v;
     }
   // Only the changed rows' x transforms at the positions whose window overlaps the rectangle,
   // then those columns' y transforms at the window rows that overlap it.
