@@ -90,10 +90,9 @@ struct PlanKey {
 };
 
 // The dictionary's tables for one (rows, cols, dictionary), shared by every engine of that size,
-// and the batched FFTW plans (split real / imaginary arrays, `count` transforms of length Lf at
-// stride count: element k of transform i at k * count + i). FFTW runs a plan on other split
-// arrays only if their imaginary part is as far from the real part as when it was planned, so
-// every engine's scratch holds the imaginary parts `sep` doubles after the real ones.
+// and the batched FFTW plans (`count` transforms of length Lf at stride count: element k of
+// transform i at k * count + i; complex interleaved, where FFTW's SIMD codelets run along the
+// batch: 2-3x faster than split arrays for these lengths).
 struct Layout {
   int rows = 0, cols = 0;
   size_t sep = 0;  // >= Lf * count of any transform batch of this layout
@@ -115,11 +114,12 @@ struct Layout {
     std::lock_guard<std::mutex> gf(detail::fftw_lock());
     fftw_iodim dim{Lf, count, count}, many{count, 1, 1};
     double *in = pin.get(sep), *z = pz.get(2 * sep);
+    auto* zc = reinterpret_cast<fftw_complex*>(z);
     // fftw_malloc'd like the engines' scratch: the same alignment.
     if (r2c)
-      p = fftw_plan_guru_split_dft_r2c(1, &dim, 1, &many, in, z, z + sep, FFTW_ESTIMATE);
+      p = fftw_plan_guru_dft_r2c(1, &dim, 1, &many, in, zc, FFTW_ESTIMATE);
     else
-      p = fftw_plan_guru_split_dft(1, &dim, 1, &many, z, z + sep, z, z + sep, FFTW_ESTIMATE);
+      p = fftw_plan_guru_dft(1, &dim, 1, &many, zc, zc, FFTW_FORWARD, FFTW_ESTIMATE);
     return p;
   }
 };
@@ -288,18 +288,29 @@ __attribute__((target_clones("default", "avx2"))) void best_of(const double* __r
   }
 }
 
-// dst[i] = src[i * stride]
-void gather(double* __restrict dst, const double* __restrict src, int stride, int n) {
-  for (int i = 0; i < n; ++i) dst[i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
+// Complex dst[i] = src[i * stride] (interleaved), and from real values.
+void gather2(double* __restrict dst, const double* __restrict src, int stride, int n) {
+  for (int i = 0; i < n; ++i) {
+    dst[2 * i] = src[2 * static_cast<size_t>(i) * static_cast<size_t>(stride)];
+    dst[2 * i + 1] = src[2 * static_cast<size_t>(i) * static_cast<size_t>(stride) + 1];
+  }
+}
+void gather_real(double* __restrict dst, const double* __restrict src, int stride, int n) {
+  for (int i = 0; i < n; ++i) {
+    dst[2 * i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
+    dst[2 * i + 1] = 0.0;
+  }
 }
 
 // Energy of every atom of one y bin over n columns; the running maximum over y bins per column.
-__attribute__((target_clones("default", "avx2"))) void energies(
-    const double* __restrict re, const double* __restrict im, const double* __restrict qa,
-    const double* __restrict qb, const double* __restrict qc, int n, double jy,
-    double* __restrict emax, double* __restrict jbest) {
+__attribute__((target_clones("default", "avx2"))) void energies(const double* __restrict z,
+                                                                const double* __restrict qa,
+                                                                const double* __restrict qb,
+                                                                const double* __restrict qc, int n,
+                                                                double jy, double* __restrict emax,
+                                                                double* __restrict jbest) {
   for (int i = 0; i < n; ++i) {
-    const double qu = re[i], qv = -im[i];
+    const double qu = z[2 * i], qv = -z[2 * i + 1];
     const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
     const double em = emax[i], jo = jbest[i];
     const double gt = e > em ? 1.0 : 0.0;  // see best_of
@@ -312,10 +323,10 @@ __attribute__((target_clones("default", "avx2"))) void energies(
 
 struct Mp2D::Impl {
   struct State {
-    std::unique_ptr<double[]> Are, Aim;  // x transforms: [y][c], c = jx * npx + ix
-    std::vector<double> bestE;           // per window iy * npx + ix
-    std::vector<int> bestJ;              // jy * ncx + jx
-    std::vector<double> rowE;            // per window row: the maximum of bestE, at rowI
+    std::unique_ptr<double[]> A;  // x transforms, complex interleaved: [y][c], c = jx * npx + ix
+    std::vector<double> bestE;    // per window iy * npx + ix
+    std::vector<int> bestJ;       // jy * ncx + jx
+    std::vector<double> rowE;     // per window row: the maximum of bestE, at rowI
     std::vector<int> rowI;
     double maxE = -1;
     int maxI = 0;
@@ -345,8 +356,7 @@ struct Mp2D::Impl {
       const BlockLayout& b = lay->blocks[bi];
       State& s = st[bi];
       // Not initialised: every x transform is written before it is read.
-      s.Are.reset(new double[static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
-      s.Aim.reset(new double[static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
+      s.A.reset(new double[2 * static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
       s.bestE.assign(static_cast<size_t>(b.ax.npos) * static_cast<size_t>(b.ay.npos), 0.0);
       s.bestJ.assign(s.bestE.size(), 0);
       s.rowE.assign(static_cast<size_t>(b.ay.npos), 0.0);
@@ -387,27 +397,20 @@ struct Mp2D::Impl {
                    static_cast<size_t>(ya),
                g[m], nr);
       }
-      const double *ore = in, *oim = nullptr;
-      if (Lf > 1) {
-        double* pr = scratch_z().get(2 * lay->sep);
-        double* pi = pr + lay->sep;
-        fftw_execute_split_dft_r2c(lay->plan(true, Lf, count), in, pr, pi);
-        ore = pr;
-        oim = pi;
-      }
+      double* out = scratch_z().get(2 * lay->sep);
+      if (Lf > 1)
+        fftw_execute_dft_r2c(lay->plan(true, Lf, count), in, reinterpret_cast<fftw_complex*>(out));
       // Into A[y][jx * npx + ix]: contiguous writes, reads nrp apart.
       for (int yl = 0; yl < nr; ++yl) {
-        double* are = s.Are.get() + static_cast<size_t>(ya + yl) * b.ncols;
-        double* aim = s.Aim.get() + static_cast<size_t>(ya + yl) * b.ncols;
+        double* arow = s.A.get() + 2 * static_cast<size_t>(ya + yl) * b.ncols;
         for (int jx = 0; jx < b.ncx; ++jx) {
           const size_t src =
               static_cast<size_t>(jx) * static_cast<size_t>(count) + static_cast<size_t>(yl);
-          const size_t dst = static_cast<size_t>(jx * npx + i0);
-          gather(are + dst, ore + src, nrp, i1 - i0);
-          if (oim)
-            gather(aim + dst, oim + src, nrp, i1 - i0);
+          const size_t dst = 2 * static_cast<size_t>(jx * npx + i0);
+          if (Lf > 1)
+            gather2(arow + dst, out + 2 * src, nrp, i1 - i0);
           else
-            std::fill(aim + dst, aim + dst + (i1 - i0), 0.0);
+            gather_real(arow + dst, in + src, nrp, i1 - i0);
         }
       }
     }
@@ -431,10 +434,8 @@ struct Mp2D::Impl {
     for (int i0 = ya; i0 < yb; i0 += chunk) {
       const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      double* Fr = scratch_z().get(2 * lay->sep);
-      double* Fi = Fr + lay->sep;
-      std::memset(Fr, 0, n * sizeof(double));
-      std::memset(Fi, 0, n * sizeof(double));
+      double* F = scratch_z().get(2 * lay->sep);
+      std::memset(F, 0, 2 * n * sizeof(double));
       for (int iy = i0; iy < i1; ++iy) {
         const size_t ii = static_cast<size_t>(iy);
         const double* g = ay.g.data() + ii * static_cast<size_t>(ay.L);
@@ -445,12 +446,14 @@ struct Mp2D::Impl {
           for (int k = 0; k < runs; ++k) {
             const size_t c = row + static_cast<size_t>(k * npx + ia);
             const size_t d = dst + static_cast<size_t>(k * run_len);
-            axpy(Fr + d, s.Are.get() + c, g[m], run_len);
-            if (ax.Lf > 1) axpy(Fi + d, s.Aim.get() + c, g[m], run_len);  // else real
+            axpy(F + 2 * d, s.A.get() + 2 * c, g[m], 2 * run_len);
           }
         }
       }
-      if (Lf > 1) fftw_execute_split_dft(lay->plan(false, Lf, count), Fr, Fi, Fr, Fi);
+      if (Lf > 1) {
+        auto* Fc = reinterpret_cast<fftw_complex*>(F);
+        fftw_execute_dft(lay->plan(false, Lf, count), Fc, Fc);
+      }
       for (int iy = i0; iy < i1; ++iy) {
         const size_t cy = static_cast<size_t>(ay.cls[static_cast<size_t>(iy)]);
         std::fill(emax.begin(), emax.end(), 0.0);
@@ -463,8 +466,8 @@ struct Mp2D::Impl {
           for (int k = 0; k < runs; ++k) {
             const size_t qk = q + static_cast<size_t>(k * npx + ia);
             const size_t fk = f + static_cast<size_t>(k * run_len);
-            energies(Fr + fk, Fi + fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk,
-                     run_len, jy, emax.data() + k * run_len, jbest.data() + k * run_len);
+            energies(F + 2 * fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk, run_len, jy,
+                     emax.data() + k * run_len, jbest.data() + k * run_len);
           }
         }
         // Best over kx per window (an exact tie keeps the lower kx).
@@ -584,7 +587,7 @@ Mp2DMatch Mp2D::match() const {
   cd X = 0;
   for (int m = ay.m0[uy]; m < ay.m1[uy]; ++m) {
     const size_t row = static_cast<size_t>(ay.o0[uy] + m) * static_cast<size_t>(b.ncols) + c;
-    X += g[m] * cd(I.st[bb].Are[row], I.st[bb].Aim[row]) *
+    X += g[m] * cd(I.st[bb].A[2 * row], I.st[bb].A[2 * row + 1]) *
          std::polar(1.0, -2 * kPi * double((jy * m) % ay.Lf) / ay.Lf);
   }
   const int cx = ax.cls[static_cast<size_t>(ix)], cy = ay.cls[uy];
