@@ -118,7 +118,8 @@ def main():
     sizes = [4, 64, 128]
     for kind in ("mp", "mp2d"):
         for side in sizes:
-            nf = None if side > (64 if kind == "mp" else 16) else naive_first_term(kind, side)  # NumPy: minutes
+            # mp at 128x128: minutes of NumPy; mp2d's lean dictionary runs at every size (~20 s).
+            nf = None if (kind == "mp" and side > 64) else naive_first_term(kind, side)
             first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
             nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
             pur = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, true>/{side}"]

@@ -140,10 +140,14 @@ def best2d(r, R, C, D):
         y, x = Y.ravel(), X.ravel()
         e = gauss_pi(x - px, s) * gauss_pi(y - py, s)
         KX, KY = np.meshgrid(kx, ky)
-        E, a, phi = pair_energy(r2[y, x], e[None, :], np.outer(KX.ravel(), x) + np.outer(KY.ravel(), y))
-        j = int(np.argmax(E))
-        if E[j] > best[0]:
-            best = (E[j], (a[j], s, px, py, KX.ravel()[j], KY.ravel()[j], phi[j]))
+        KX, KY = KX.ravel(), KY.ravel()
+        step = max(1, (1 << 22) // len(x))  # frequencies at a time: bounded temporaries
+        for j0 in range(0, len(KX), step):
+            kxs, kys = KX[j0 : j0 + step], KY[j0 : j0 + step]
+            E, a, phi = pair_energy(r2[y, x], e[None, :], np.outer(kxs, x) + np.outer(kys, y))
+            j = int(np.argmax(E))
+            if E[j] > best[0]:
+                best = (E[j], (a[j], s, px, py, kxs[j], kys[j], phi[j]))
     return best
 
 

@@ -260,6 +260,72 @@ TEST(Models, Mp2DLocalUpdatesEqualAFreshEngine) {
   }
 }
 
+// The separable transforms (x per row, then y per (position, kx) column, folded, FFTW) give
+// every atom's energy: the engine's match is the maximum over the discrete dictionary, written
+// out here from MpDictionary's rules, of each atom's direct least-squares fit (Mp2D::fit sums
+// over the atom's support). Odd sizes, the default lean dictionary and the denser one of before
+// (windows longer than 8 bins fold; positions half a scale apart), after some atoms too.
+TEST(Models, Mp2DMatchIsTheMaximumOfDirectFits) {
+  std::mt19937 g(5);
+  pp::MpDictionary dense;
+  dense.hop_2d = 0.5;
+  dense.bins_2d = 4.0;
+  dense.min_bins_2d = 8;
+  for (const auto& dict : {pp::MpDictionary{}, dense})
+    for (auto sz : {std::pair<int, int>{7, 9}, {12, 5}, {17, 16}}) {
+      const int R = sz.first, C = sz.second;
+      Eigen::VectorXd f(R * C);
+      for (int n = 0; n < R * C; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+      pp::Mp2D mp(f, R, C, dict);
+      std::vector<double> d;
+      for (int k = 0; k < 4; ++k) {
+        // The dictionary: scales min_scale * 2^j up to min(max(R, C) / 4, 8), then the cosines;
+        // positions max(1, round(hop_2d s)) apart; bins j / Lf, Lf the power of two
+        // >= max(bins_2d s, min_bins_2d) (cosines: >= the side, doubled below 16); kx <= 1/2.
+        double best = 0;
+        long atoms = 0;
+        std::vector<double> scales;
+        for (double s = dict.min_scale; s <= std::max(R, C) / 4.0 * (1 + 1e-9) && s <= 8; s *= 2)
+          scales.push_back(s);
+        if (scales.empty()) scales.push_back(dict.min_scale);
+        scales.push_back(pp::kInf);
+        for (double s : scales) {
+          auto bins = [&](int side) {
+            int L = 1;
+            if (s < pp::kInf) {
+              while (L < dict.bins_2d * s || L < dict.min_bins_2d) L *= 2;
+            } else {
+              while (L < side) L *= 2;
+              if (L < 16) L *= 2;
+            }
+            return L;
+          };
+          const int Lx = bins(C), Ly = bins(R);
+          const int step =
+              s < pp::kInf ? std::max(1, static_cast<int>(std::lround(dict.hop_2d * s))) : 1 << 20;
+          for (int py = 0; py < R; py += step)
+            for (int px = 0; px < C; px += step)
+              for (int jy = 0; jy < Ly; ++jy)
+                for (int jx = 0; jx <= Lx / 2; ++jx) {
+                  ++atoms;
+                  const double ky = jy * 2 < Ly ? double(jy) / Ly : double(jy) / Ly - 1.0;
+                  best = std::max(best, mp.fit(s, px, py, double(jx) / Lx, ky).energy);
+                }
+        }
+        ASSERT_EQ(mp.atoms(), atoms) << R << "x" << C;
+        const pp::Mp2DMatch m = mp.match();
+        ASSERT_NEAR(m.energy, best, 1e-9 * best) << R << "x" << C << " term " << k;
+        // The match's closed-form amplitude and phase are its direct fit's.
+        const pp::Mp2DMatch direct = mp.fit(m.atom.s, m.atom.px, m.atom.py, m.atom.kx, m.atom.ky);
+        EXPECT_NEAR(m.atom.a, direct.atom.a, 1e-9 * direct.atom.a);
+        EXPECT_NEAR(std::remainder(m.atom.phi - direct.atom.phi, 1.0), 0.0, 1e-9);
+        const pp::Rect rc = pp::gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, R, C);
+        pp::gabor2d_eval(m.atom, rc, d);
+        mp.subtract(rc, d.data());
+      }
+    }
+}
+
 TEST(Models, OmpAmplitudesAreTheLeastSquaresFitOfItsAtoms) {
   // The growing Cholesky factor gives what a QR of all the chosen atoms gives (odd N = 63 and
   // N = 256, random shapes; 20 and 60 atoms), and errors[K] is the residual of the first K of them.
