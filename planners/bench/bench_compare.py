@@ -30,7 +30,10 @@ def cxx_bench(build, filt, min_time):
     res = {}
     for b in json.loads(out.stdout)["benchmarks"]:
         unit = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
-        res[b["name"]] = b["cpu_time"] * unit
+        # mp2d's benchmarks measure the process's CPU time (a helper thread): "NAME/process_time".
+        name = b["name"].removesuffix("/process_time")
+        res[name] = b["cpu_time"] * unit
+        res[name + ":wall"] = b["real_time"] * unit
     return res
 
 
@@ -131,6 +134,18 @@ def main():
             P(f"| {kind} | {side}x{side} | {atoms} | {fmt(first)} | {'-' if cold is None else fmt(cold)} | {fmt(nf)} | "
               f"{sp(first, nf)} | {fmt(nxt)} | {1/nxt:.0f} | {1/pur:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
             print(lines[-1], flush=True)
+    P("")
+    P("mp2d hands half of a full recomputation's blocks (a new shape, or an atom as wide as the array) to")
+    P("one helper thread: its CPU times above are the whole process's (both threads, the helper's")
+    P("polling included). Wall-clock times of the same runs:")
+    P("")
+    P("| array | first term (wall) | next term (wall) | terms/s (wall) | with pursuit: terms/s (wall) |")
+    P("|---|---|---|---|---|")
+    for side in sizes:
+        fw = cx[f"BM_Mp2dFirstTerm/{side}:wall"]
+        nw = cx[f"BM_MpNextTerm<true, false>/{side}:wall"]
+        pw = cx[f"BM_MpNextTerm<true, true>/{side}:wall"]
+        P(f"| {side}x{side} | {fw*1e6:.0f} us | {nw*1e6:.0f} us | {1/nw:.0f} | {1/pw:.0f} |")
     P("")
     P("## Messages to reach 20 % and 5 % error (float64 / displayed)")
     P("")

@@ -95,7 +95,13 @@ static void BM_MpNextTerm(benchmark::State& st) {
 
 BENCHMARK(BM_Mp1dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Mp1dFirstTermCold)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Mp2dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
+// mp2d's full recomputation shares its blocks with a helper thread: CPU time of the process.
+BENCHMARK(BM_Mp2dFirstTerm)
+    ->Arg(4)
+    ->Arg(64)
+    ->Arg(128)
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)
     ->Arg(4)
     ->Arg(64)
@@ -110,11 +116,13 @@ BENCHMARK_TEMPLATE(BM_MpNextTerm, true, false)
     ->Arg(4)
     ->Arg(64)
     ->Arg(128)
+    ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, true, true)
     ->Arg(4)
     ->Arg(64)
     ->Arg(128)
+    ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 
 // A whole quantized plan (both runs, every frame checked, pa_eval at every touched module).

@@ -1,14 +1,19 @@
 // Matching pursuit with 2-D Gabor atoms over (x, y): separable windowed transforms (a short-time
 // transform along x per row, then one along y per (x position, kx) column), local updates after
 // each atom, and the mp2d planner on top of it.
-#include <algorithm>  // std::clamp, std::fill, std::max, std::min
-#include <cmath>      // std::exp2, std::ceil, std::lround
-#include <complex>    // std::complex
-#include <cstring>    // std::memset
-#include <map>        // std::map
-#include <memory>     // std::shared_ptr
-#include <mutex>      // std::mutex, std::lock_guard
-#include <tuple>      // std::tuple
+#include <algorithm>           // std::clamp, std::fill, std::max, std::min, std::stable_sort
+#include <atomic>              // std::atomic
+#include <chrono>              // std::chrono::steady_clock
+#include <condition_variable>  // std::condition_variable
+#include <functional>          // std::function
+#include <thread>              // std::thread, std::this_thread::yield
+#include <cmath>               // std::exp2, std::ceil, std::lround
+#include <complex>             // std::complex
+#include <cstring>             // std::memset
+#include <map>                 // std::map
+#include <memory>              // std::shared_ptr
+#include <mutex>               // std::mutex, std::lock_guard
+#include <tuple>               // std::tuple
 
 #include <fftw3.h>  // fftw_plan_guru_split_dft(_r2c), fftw_execute_split_dft(_r2c)
 
@@ -16,6 +21,15 @@
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp2d, QuantRun
 #include "pinarray/planners/mp.hpp"
+
+// Hot loops: AVX2 where the CPU has it, the baseline elsewhere (GCC function multiversioning; no
+// FMA, it would change the rounding). Sanitizers instrument the ifunc resolvers, which run before
+// their runtime starts: plain functions there.
+#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
+#define PA_MP2D_HOT
+#else
+#define PA_MP2D_HOT __attribute__((target_clones("default", "avx2")))
+#endif
 
 namespace pinarray::planners {
 
@@ -97,6 +111,7 @@ struct Layout {
   int rows = 0, cols = 0;
   size_t sep = 0;  // >= Lf * count of any transform batch of this layout
   std::vector<BlockLayout> blocks;
+  std::vector<size_t> order;  // blocks by decreasing work (full recomputation)
   mutable std::mutex mu;
   mutable std::map<PlanKey, fftw_plan> plans;
   mutable FftwBuf pin, pz;  // planning arrays (FFTW_ESTIMATE does not touch them)
@@ -243,7 +258,14 @@ std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionar
     L->sep = std::max(L->sep, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
     L->blocks.push_back(std::move(b));
   }
-  L->sep = (L->sep + 7) / 8 * 8;  // keeps the imaginary part SIMD aligned too
+  L->sep = (L->sep + 7) / 8 * 8;
+  // Work of a full pass ~ fold lengths x columns of both steps.
+  std::vector<double> work;
+  for (const BlockLayout& b : L->blocks)
+    work.push_back(double(b.ax.npos) * b.ax.L * rows + 2.0 * b.ay.npos * b.ay.L * b.ncols);
+  for (size_t i = 0; i < L->blocks.size(); ++i) L->order.push_back(i);
+  std::stable_sort(L->order.begin(), L->order.end(),
+                   [&](size_t a, size_t c) { return work[a] > work[c]; });
   return L;
 }
 
@@ -264,20 +286,75 @@ std::shared_ptr<const Layout> layout_for(int rows, int cols, const MpDictionary&
   return cache.emplace(k, L).first->second;
 }
 
+// One helper thread shared by all engines: post() hands it a job if it is idle (else the caller
+// does all the work itself), wait() returns when the job is done. After a job it polls for the
+// next one for ~50 us (a new shape's first term follows the previous plan's), then sleeps.
+class Helper {
+ public:
+  static Helper& get() {
+    static Helper* h = new Helper;  // never destroyed: its thread is detached and waits forever
+    return *h;
+  }
+  bool post(std::function<void()> f) {
+    {
+      std::lock_guard<std::mutex> g(mu_);
+      if (busy_) return false;
+      busy_ = true;
+      job_ = std::move(f);
+      done_.store(false);
+      pending_.store(true);
+    }
+    cv_.notify_one();
+    return true;
+  }
+  void wait() {
+    while (!done_.load(std::memory_order_acquire)) std::this_thread::yield();
+    std::lock_guard<std::mutex> g(mu_);
+    busy_ = false;
+  }
+
+ private:
+  Helper() {
+    std::thread([this] { loop(); }).detach();
+  }
+  void loop() {
+    for (;;) {
+      const auto t0 = std::chrono::steady_clock::now();
+      while (!pending_.load(std::memory_order_acquire) &&
+             std::chrono::steady_clock::now() - t0 < std::chrono::microseconds(50))
+        std::this_thread::yield();
+      std::function<void()> f;
+      {
+        std::unique_lock<std::mutex> l(mu_);
+        cv_.wait(l, [this] { return pending_.load(); });
+        pending_.store(false);
+        f = std::move(job_);
+      }
+      f();
+      done_.store(true, std::memory_order_release);
+    }
+  }
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::function<void()> job_;
+  bool busy_ = false;
+  std::atomic<bool> pending_{false}, done_{true};
+};
+
+// dst[i] = w src[i]
+PA_MP2D_HOT void scale(double* __restrict dst, const double* __restrict src, double w, int n) {
+  for (int i = 0; i < n; ++i) dst[i] = w * src[i];
+}
+
 // dst[i] += w src[i]
-__attribute__((target_clones("default", "avx2"))) void axpy(double* __restrict dst,
-                                                            const double* __restrict src, double w,
-                                                            int n) {
+PA_MP2D_HOT void axpy(double* __restrict dst, const double* __restrict src, double w, int n) {
   for (int i = 0; i < n; ++i) dst[i] += w * src[i];
 }
 
 // Per window t: the larger of its best so far and kx bin jx's best (y bin jbest[t]), with its
 // index jy * ncx + jx (as a double: the same lanes as the energies).
-__attribute__((target_clones("default", "avx2"))) void best_of(const double* __restrict e,
-                                                               const double* __restrict jbest,
-                                                               double ncx, double jx, int n,
-                                                               double* __restrict wbest,
-                                                               double* __restrict wj) {
+PA_MP2D_HOT void best_of(const double* __restrict e, const double* __restrict jbest, double ncx,
+                         double jx, int n, double* __restrict wbest, double* __restrict wj) {
   for (int t = 0; t < n; ++t) {
     const double et = e[t], wb = wbest[t], jn = jbest[t] * ncx + jx, jo = wj[t];
     // Two selects on one condition are not if-converted by GCC 12; a 0/1 factor is (exact:
@@ -303,12 +380,9 @@ void gather_real(double* __restrict dst, const double* __restrict src, int strid
 }
 
 // Energy of every atom of one y bin over n columns; the running maximum over y bins per column.
-__attribute__((target_clones("default", "avx2"))) void energies(const double* __restrict z,
-                                                                const double* __restrict qa,
-                                                                const double* __restrict qb,
-                                                                const double* __restrict qc, int n,
-                                                                double jy, double* __restrict emax,
-                                                                double* __restrict jbest) {
+PA_MP2D_HOT void energies(const double* __restrict z, const double* __restrict qa,
+                          const double* __restrict qb, const double* __restrict qc, int n,
+                          double jy, double* __restrict emax, double* __restrict jbest) {
   for (int i = 0; i < n; ++i) {
     const double qu = z[2 * i], qv = -z[2 * i + 1];
     const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
@@ -347,8 +421,13 @@ struct Mp2D::Impl {
     thread_local FftwBuf b;
     return b;
   }
-  std::vector<double> emax, jbest, wbest;
-  std::vector<double> wj;
+  struct Tmp {
+    std::vector<double> emax, jbest, wbest, wj;
+  };
+  static Tmp& tmp() {
+    thread_local Tmp t;
+    return t;
+  }
 
   void init() {
     st.resize(lay->blocks.size());
@@ -427,6 +506,8 @@ struct Mp2D::Impl {
     const bool one_run = w == npx;
     const int runs = one_run ? 1 : b.ncx, run_len = one_run ? nsel : w;
     const int chunk = std::max(1, kBatch / nsel);
+    Tmp& T = tmp();
+    auto &emax = T.emax, &jbest = T.jbest, &wbest = T.wbest, &wj = T.wj;
     emax.resize(static_cast<size_t>(nsel));
     jbest.resize(static_cast<size_t>(nsel));
     wbest.resize(static_cast<size_t>(w));
@@ -435,18 +516,32 @@ struct Mp2D::Impl {
       const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
       double* F = scratch_z().get(2 * lay->sep);
-      std::memset(F, 0, 2 * n * sizeof(double));
+      (void)n;
+      const size_t used = static_cast<size_t>((i1 - i0) * nsel);
+      for (int k = 0; k < Lf; ++k)  // the padding transforms
+        std::memset(F + 2 * (static_cast<size_t>(k) * count + used), 0,
+                    2 * (static_cast<size_t>(count) - used) * sizeof(double));
       for (int iy = i0; iy < i1; ++iy) {
         const size_t ii = static_cast<size_t>(iy);
         const double* g = ay.g.data() + ii * static_cast<size_t>(ay.L);
+        const size_t w0 = static_cast<size_t>((iy - i0) * nsel);
+        // The first Lf rows of a window that spans Lf or more set the bins (no zeroing pass).
+        const bool spans = ay.m1[ii] - ay.m0[ii] >= Lf;
+        if (!spans)
+          for (int k = 0; k < Lf; ++k)
+            std::memset(F + 2 * (static_cast<size_t>(k) * count + w0), 0,
+                        2 * static_cast<size_t>(nsel) * sizeof(double));
         for (int m = ay.m0[ii]; m < ay.m1[ii]; ++m) {
           const size_t row = static_cast<size_t>(ay.o0[ii] + m) * static_cast<size_t>(b.ncols);
-          const size_t dst = static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count) +
-                             static_cast<size_t>((iy - i0) * nsel);
+          const size_t dst = static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count) + w0;
+          const bool first = spans && m < ay.m0[ii] + Lf;
           for (int k = 0; k < runs; ++k) {
             const size_t c = row + static_cast<size_t>(k * npx + ia);
             const size_t d = dst + static_cast<size_t>(k * run_len);
-            axpy(F + 2 * d, s.A.get() + 2 * c, g[m], 2 * run_len);
+            if (first)
+              scale(F + 2 * d, s.A.get() + 2 * c, g[m], 2 * run_len);
+            else
+              axpy(F + 2 * d, s.A.get() + 2 * c, g[m], 2 * run_len);
           }
         }
       }
@@ -504,12 +599,24 @@ struct Mp2D::Impl {
       }
   }
 
+  // Full recomputation: the blocks are independent; on arrays of 1,024 modules or more the
+  // helper thread takes blocks too (largest first, whoever is free takes the next).
   void all() {
     transpose_all();
-    for (size_t bi = 0; bi < st.size(); ++bi) {
-      const BlockLayout& b = lay->blocks[bi];
-      x_step(bi, 0, b.ax.npos, 0, rows);
-      y_step(bi, 0, b.ax.npos, 0, b.ay.npos);
+    std::atomic<int> next{0};
+    auto work = [this, &next] {
+      for (int k; (k = next.fetch_add(1)) < static_cast<int>(st.size());) {
+        const size_t bi = lay->order[static_cast<size_t>(k)];
+        const BlockLayout& b = lay->blocks[bi];
+        x_step(bi, 0, b.ax.npos, 0, rows);
+        y_step(bi, 0, b.ax.npos, 0, b.ay.npos);
+      }
+    };
+    if (rows * cols >= 1024 && st.size() > 1 && Helper::get().post(work)) {
+      work();
+      Helper::get().wait();
+    } else {
+      work();
     }
   }
 };

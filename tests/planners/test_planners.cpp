@@ -326,6 +326,34 @@ TEST(Models, Mp2DMatchIsTheMaximumOfDirectFits) {
     }
 }
 
+// Engines in several threads at once (the helper thread then serves one of them, the others do
+// all their blocks themselves) find the same atoms as one engine alone.
+TEST(Models, Mp2DEnginesInThreadsAgree) {
+  const int R = 40, C = 36;
+  std::vector<Eigen::VectorXd> f(3, Eigen::VectorXd(R * C));
+  std::mt19937 g(9);
+  for (auto& v : f)
+    for (int n = 0; n < R * C; ++n) v(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+  auto run = [&](const Eigen::VectorXd& x, std::vector<double>& out) {
+    pp::Mp2D mp(x, R, C);
+    std::vector<double> d;
+    for (int k = 0; k < 12; ++k) {
+      const pp::Mp2DMatch m = mp.match();
+      out.push_back(m.energy);
+      const pp::Rect rc = pp::gabor2d_rect(m.atom.s, m.atom.px, m.atom.py, R, C);
+      pp::gabor2d_eval(m.atom, rc, d);
+      mp.subtract(rc, d.data());
+      mp.reset(mp.residual());  // a full recomputation every term
+    }
+  };
+  std::vector<std::vector<double>> alone(3), together(3);
+  for (size_t i = 0; i < 3; ++i) run(f[i], alone[i]);
+  std::vector<std::thread> th;
+  for (size_t i = 0; i < 3; ++i) th.emplace_back([&, i] { run(f[i], together[i]); });
+  for (auto& t : th) t.join();
+  for (size_t i = 0; i < 3; ++i) EXPECT_EQ(alone[i], together[i]) << i;
+}
+
 TEST(Models, OmpAmplitudesAreTheLeastSquaresFitOfItsAtoms) {
   // The growing Cholesky factor gives what a QR of all the chosen atoms gives (odd N = 63 and
   // N = 256, random shapes; 20 and 60 atoms), and errors[K] is the residual of the first K of them.
