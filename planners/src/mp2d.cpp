@@ -1,21 +1,36 @@
 // Matching pursuit with 2-D Gabor atoms over (x, y): separable windowed transforms (a short-time
 // transform along x per row, then one along y per (x position, kx) column), local updates after
 // each atom, and the mp2d planner on top of it.
+//
+// The atom g(x - px) g(y - py) e^{2 pi i (kx x + ky y)} is separable, so its correlation is a
+// windowed transform along x of every row (A[y][ix, kx]), then one along y of every column of A
+// at each y position. Both are folded onto Lf bins by the index inside the window and run as
+// batched FFTW transforms; the energy of the best phase is a quadratic form of the correlation
+// whose coefficients (the Gram inverse, exact) depend only on the window's clipping class and the
+// bins, tabulated once per size. After an atom, only the changed rows' x transforms at the
+// positions whose window meets it are redone, then those columns' y transforms at the window
+// rows that meet it.
+//
+// The dictionary (MpDictionary's 2-D defaults): positions one scale apart (hop_2d 1) and bins
+// 1 / (2 s) (bins_2d 2, no 8-bin floor). The one before (positions half a scale apart, at least 8
+// bins even for a 3-module window) had ~32 atoms per module and scale, 780,352 at 64x64, far more
+// redundant than the 1-D one (~2); this one has 54,336 there. The 4x4 and 16x16 message counts
+// stay within a few messages (docs/bench/planners.md), the peak still reaches 0 in 2 messages.
 #include <algorithm>           // std::clamp, std::fill, std::max, std::min, std::stable_sort
 #include <atomic>              // std::atomic
 #include <chrono>              // std::chrono::steady_clock
-#include <condition_variable>  // std::condition_variable
-#include <functional>          // std::function
-#include <thread>              // std::thread, std::this_thread::yield
 #include <cmath>               // std::exp2, std::ceil, std::lround
 #include <complex>             // std::complex
+#include <condition_variable>  // std::condition_variable
 #include <cstring>             // std::memset
+#include <functional>          // std::function
 #include <map>                 // std::map
-#include <memory>              // std::shared_ptr
+#include <memory>              // std::shared_ptr, std::unique_ptr
 #include <mutex>               // std::mutex, std::lock_guard
+#include <thread>              // std::thread, std::this_thread::yield
 #include <tuple>               // std::tuple
 
-#include <fftw3.h>  // fftw_plan_guru_split_dft(_r2c), fftw_execute_split_dft(_r2c)
+#include <fftw3.h>  // fftw_plan_guru_dft(_r2c), fftw_execute_dft(_r2c)
 
 #include "fftw_util.hpp"  // fftw_lock
 #include "greedy.hpp"     // greedy_plan, Support
@@ -109,7 +124,7 @@ struct PlanKey {
 // batch: 2-3x faster than split arrays for these lengths).
 struct Layout {
   int rows = 0, cols = 0;
-  size_t sep = 0;  // >= Lf * count of any transform batch of this layout
+  size_t sep = 0;  // >= Lf * count of any transform batch of this layout (scratch sizes)
   std::vector<BlockLayout> blocks;
   std::vector<size_t> order;  // blocks by decreasing work (full recomputation)
   mutable std::mutex mu;
@@ -258,7 +273,6 @@ std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionar
     L->sep = std::max(L->sep, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
     L->blocks.push_back(std::move(b));
   }
-  L->sep = (L->sep + 7) / 8 * 8;
   // Work of a full pass ~ fold lengths x columns of both steps.
   std::vector<double> work;
   for (const BlockLayout& b : L->blocks)
@@ -411,8 +425,8 @@ struct Mp2D::Impl {
   int rs = 0;              // rT's column stride: pad(rows), not a power of two (cache sets)
   std::vector<double> rT;  // the residual x major (column x contiguous over y)
   std::vector<State> st;
-  // Scratch of this thread's engines (used only inside one call): fold input, and split complex
-  // batches, real at fz, imaginary at fz + sep.
+  // Scratch of this thread's engines (used only inside one call): the x transforms' real input,
+  // and complex batches (the x transforms' output, the y transforms in place).
   static FftwBuf& scratch_in() {
     thread_local FftwBuf b;
     return b;
@@ -603,16 +617,24 @@ struct Mp2D::Impl {
   // helper thread takes blocks too (largest first, whoever is free takes the next).
   void all() {
     transpose_all();
+    update(0, 0, cols, rows, rows * cols >= 1024);
+  }
+
+  // The x and y steps of every block for a change over [x0, x1) x [y0, y1); with `share`, the
+  // helper thread takes blocks too if it is idle (largest first, whoever is free takes the next).
+  void update(int x0, int y0, int x1, int y1, bool share) {
     std::atomic<int> next{0};
-    auto work = [this, &next] {
+    auto work = [this, &next, x0, y0, x1, y1] {
       for (int k; (k = next.fetch_add(1)) < static_cast<int>(st.size());) {
         const size_t bi = lay->order[static_cast<size_t>(k)];
         const BlockLayout& b = lay->blocks[bi];
-        x_step(bi, 0, b.ax.npos, 0, rows);
-        y_step(bi, 0, b.ax.npos, 0, b.ay.npos);
+        const auto tx = b.ax.touched(x0, x1 - x0);
+        const auto ty = b.ay.touched(y0, y1 - y0);
+        x_step(bi, tx.first, tx.second, y0, y1);
+        y_step(bi, tx.first, tx.second, ty.first, ty.second);
       }
     };
-    if (rows * cols >= 1024 && st.size() > 1 && Helper::get().post(work)) {
+    if (share && st.size() > 1 && Helper::get().post(work)) {
       work();
       Helper::get().wait();
     } else {
@@ -767,14 +789,10 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
       I.rT[static_cast<size_t>(x) * I.rs + static_cast<size_t>(y)] = v;
     }
   // Only the changed rows' x transforms at the positions whose window overlaps the rectangle,
-  // then those columns' y transforms at the window rows that overlap it.
-  for (size_t bi = 0; bi < I.st.size(); ++bi) {
-    const BlockLayout& b = I.lay->blocks[bi];
-    const auto tx = b.ax.touched(x0, x1 - x0);
-    const auto ty = b.ay.touched(y0, y1 - y0);
-    I.x_step(bi, tx.first, tx.second, y0, y1);
-    I.y_step(bi, tx.first, tx.second, ty.first, ty.second);
-  }
+  // then those columns' y transforms at the window rows that overlap it. (Sharing the blocks of
+  // an atom as wide as the array with the helper thread as well: 64x64 next term 106 -> 104 us
+  // wall but 106 -> 147 us CPU, the handoffs and the helper's polling; not done.)
+  I.update(x0, y0, x1, y1, false);
 }
 
 namespace detail {
