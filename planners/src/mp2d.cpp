@@ -669,24 +669,44 @@ long Mp2D::atoms() const {
 }
 
 Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const {
+  // The least squares of the residual on span{e cos(2 pi th), e sin(2 pi th)} over the atom's
+  // support, th = kx x + ky y: the sums are separable, sum_y gy w_y sum_x gx w_x r(y, x) with
+  // w = e^{-2 pi i th}, and the Gram matrix from sum g^2 and sum g^2 e^{4 pi i th} per axis; an
+  // exponential and a sincos per row and column instead of per module (the pursuit step calls
+  // this ~100 times per atom).
   const Rect rc = gabor2d_rect(s, px, py, impl_->rows, impl_->cols);
-  thread_local std::vector<double> rr, ee, th;
-  const size_t n = static_cast<size_t>(rc.w * rc.h);
-  rr.resize(n);
-  ee.resize(n);
-  th.resize(n);
+  thread_local std::vector<cd> wx, wy;
+  wx.resize(static_cast<size_t>(rc.w));
+  wy.resize(static_cast<size_t>(rc.h));
+  double sx = 0, sy = 0;
+  cd zx = 0, zy = 0;
+  for (int i = 0; i < rc.w; ++i) {
+    const int x = rc.x0 + i;
+    const double g = gauss_pi(x - px, s);
+    const cd e = std::polar(1.0, -2 * kPi * kx * x);
+    wx[static_cast<size_t>(i)] = g * e;
+    sx += g * g;
+    zx += g * g * std::conj(e * e);
+  }
   for (int j = 0; j < rc.h; ++j) {
     const int y = rc.y0 + j;
-    const double gy = gauss_pi(y - py, s);
-    for (int i = 0; i < rc.w; ++i) {
-      const int x = rc.x0 + i;
-      const size_t k = static_cast<size_t>(j * rc.w + i);
-      rr[k] = impl_->r(y * impl_->cols + x);
-      ee[k] = gauss_pi(x - px, s) * gy;
-      th[k] = kx * x + ky * y;
-    }
+    const double g = gauss_pi(y - py, s);
+    const cd e = std::polar(1.0, -2 * kPi * ky * y);
+    wy[static_cast<size_t>(j)] = g * e;
+    sy += g * g;
+    zy += g * g * std::conj(e * e);
   }
-  const PhaseFit f = fit_phase(rr.data(), ee.data(), th.data(), static_cast<int>(n));
+  cd X = 0;
+  for (int j = 0; j < rc.h; ++j) {
+    const double* row = impl_->r.data() + (rc.y0 + j) * impl_->cols + rc.x0;
+    cd t = 0;
+    for (int i = 0; i < rc.w; ++i) t += wx[static_cast<size_t>(i)] * row[i];
+    X += wy[static_cast<size_t>(j)] * t;
+  }
+  const double S0 = sx * sy;
+  const cd Z = zx * zy;
+  const PhaseFit f = solve_phase(X.real(), -X.imag(), 0.5 * (S0 + Z.real()), 0.5 * (S0 - Z.real()),
+                                 0.5 * Z.imag());
   Mp2DMatch m;
   m.atom = {f.a, s, px, py, kx, ky, f.phi};
   m.energy = f.energy;
