@@ -107,11 +107,16 @@ struct BlockLayout {
   double s = kInf;
   Axis ax, ay;
   int ncx = 1, ncols = 0;
+  // Lf <= 2 on both axes (s <= 1): the bins are 0 and 1/2, the window's carriers +-1, so every
+  // correlation is real: A and the y batches hold real values, the transforms are real (R2HC).
+  bool real = false;
   std::vector<double> qa, qb, qc;  // [cls_y][jy][c]
 };
 
+enum PlanKind { kC2C, kR2C, kR2HC };  // in place, out of place (interleaved out), in place
+
 struct PlanKey {
-  bool r2c;
+  int r2c;
   int Lf, count;
   bool operator<(const PlanKey& o) const {
     return std::tie(r2c, Lf, count) < std::tie(o.r2c, o.Lf, o.count);
@@ -137,17 +142,20 @@ struct Layout {
     std::lock_guard<std::mutex> g(detail::fftw_lock());
     for (auto& kv : plans) fftw_destroy_plan(kv.second);
   }
-  fftw_plan plan(bool r2c, int Lf, int count) const {
+  fftw_plan plan(int kind, int Lf, int count) const {
     std::lock_guard<std::mutex> g(mu);
-    fftw_plan& p = plans[{r2c, Lf, count}];
+    fftw_plan& p = plans[{kind, Lf, count}];
     if (p) return p;
     std::lock_guard<std::mutex> gf(detail::fftw_lock());
     fftw_iodim dim{Lf, count, count}, many{count, 1, 1};
     double *in = pin.get(sep), *z = pz.get(2 * sep);
     auto* zc = reinterpret_cast<fftw_complex*>(z);
     // fftw_malloc'd like the engines' scratch: the same alignment.
-    if (r2c)
+    const fftw_r2r_kind hc = FFTW_R2HC;
+    if (kind == kR2C)
       p = fftw_plan_guru_dft_r2c(1, &dim, 1, &many, in, zc, FFTW_ESTIMATE);
+    else if (kind == kR2HC)
+      p = fftw_plan_guru_r2r(1, &dim, 1, &many, in, in, &hc, FFTW_ESTIMATE);
     else
       p = fftw_plan_guru_dft(1, &dim, 1, &many, zc, zc, FFTW_FORWARD, FFTW_ESTIMATE);
     return p;
@@ -225,6 +233,7 @@ void make_forms(BlockLayout& b) {
   const Axis &ax = b.ax, &ay = b.ay;
   b.ncx = ax.Lf / 2 + 1;
   b.ncols = b.ncx * ax.npos;
+  b.real = ax.Lf <= 2 && ay.Lf <= 2;
   const size_t n = ay.S.size() * static_cast<size_t>(ay.Lf) * static_cast<size_t>(b.ncols);
   b.qa.assign(n, 0.0);
   b.qb.assign(n, 0.0);
@@ -379,6 +388,23 @@ PA_MP2D_HOT void best_of(const double* __restrict e, const double* __restrict jb
   }
 }
 
+// The same for real correlations (qv = 0: E = qa qu^2).
+PA_MP2D_HOT void energies_re(const double* __restrict z, const double* __restrict qa, int n,
+                             double jy, double* __restrict emax, double* __restrict jbest) {
+  for (int i = 0; i < n; ++i) {
+    const double e = qa[i] * z[i] * z[i];
+    const double em = emax[i], jo = jbest[i];
+    const double gt = e > em ? 1.0 : 0.0;  // see best_of
+    emax[i] = e > em ? e : em;
+    jbest[i] = jo + gt * (jy - jo);
+  }
+}
+
+// dst[i] = src[i * stride]
+void gather(double* __restrict dst, const double* __restrict src, int stride, int n) {
+  for (int i = 0; i < n; ++i) dst[i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
+}
+
 // Complex dst[i] = src[i * stride] (interleaved), and from real values.
 void gather2(double* __restrict dst, const double* __restrict src, int stride, int n) {
   for (int i = 0; i < n; ++i) {
@@ -449,7 +475,8 @@ struct Mp2D::Impl {
       const BlockLayout& b = lay->blocks[bi];
       State& s = st[bi];
       // Not initialised: every x transform is written before it is read.
-      s.A.reset(new double[2 * static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
+      s.A.reset(
+          new double[(b.real ? 1 : 2) * static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
       s.bestE.assign(static_cast<size_t>(b.ax.npos) * static_cast<size_t>(b.ay.npos), 0.0);
       s.bestJ.assign(s.bestE.size(), 0);
       s.rowE.assign(static_cast<size_t>(b.ay.npos), 0.0);
@@ -491,16 +518,22 @@ struct Mp2D::Impl {
                g[m], nr);
       }
       double* out = scratch_z().get(2 * lay->sep);
-      if (Lf > 1)
-        fftw_execute_dft_r2c(lay->plan(true, Lf, count), in, reinterpret_cast<fftw_complex*>(out));
+      if (b.real) {
+        if (Lf > 1) fftw_execute_r2r(lay->plan(kR2HC, Lf, count), in, in);  // [X0, X1], real
+      } else if (Lf > 1) {
+        fftw_execute_dft_r2c(lay->plan(kR2C, Lf, count), in, reinterpret_cast<fftw_complex*>(out));
+      }
       // Into A[y][jx * npx + ix]: contiguous writes, reads nrp apart.
+      const size_t cw = b.real ? 1 : 2;
       for (int yl = 0; yl < nr; ++yl) {
-        double* arow = s.A.get() + 2 * static_cast<size_t>(ya + yl) * b.ncols;
+        double* arow = s.A.get() + cw * static_cast<size_t>(ya + yl) * b.ncols;
         for (int jx = 0; jx < b.ncx; ++jx) {
           const size_t src =
               static_cast<size_t>(jx) * static_cast<size_t>(count) + static_cast<size_t>(yl);
-          const size_t dst = 2 * static_cast<size_t>(jx * npx + i0);
-          if (Lf > 1)
+          const size_t dst = cw * static_cast<size_t>(jx * npx + i0);
+          if (b.real)
+            gather(arow + dst, in + src, nrp, i1 - i0);
+          else if (Lf > 1)
             gather2(arow + dst, out + 2 * src, nrp, i1 - i0);
           else
             gather_real(arow + dst, in + src, nrp, i1 - i0);
@@ -529,12 +562,13 @@ struct Mp2D::Impl {
     for (int i0 = ya; i0 < yb; i0 += chunk) {
       const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      double* F = scratch_z().get(2 * lay->sep);
+      const size_t cw = b.real ? 1 : 2;  // doubles per value
+      double* F = b.real ? scratch_in().get(lay->sep) : scratch_z().get(2 * lay->sep);
       (void)n;
       const size_t used = static_cast<size_t>((i1 - i0) * nsel);
       for (int k = 0; k < Lf; ++k)  // the padding transforms
-        std::memset(F + 2 * (static_cast<size_t>(k) * count + used), 0,
-                    2 * (static_cast<size_t>(count) - used) * sizeof(double));
+        std::memset(F + cw * (static_cast<size_t>(k) * count + used), 0,
+                    cw * (static_cast<size_t>(count) - used) * sizeof(double));
       for (int iy = i0; iy < i1; ++iy) {
         const size_t ii = static_cast<size_t>(iy);
         const double* g = ay.g.data() + ii * static_cast<size_t>(ay.L);
@@ -543,8 +577,8 @@ struct Mp2D::Impl {
         const bool spans = ay.m1[ii] - ay.m0[ii] >= Lf;
         if (!spans)
           for (int k = 0; k < Lf; ++k)
-            std::memset(F + 2 * (static_cast<size_t>(k) * count + w0), 0,
-                        2 * static_cast<size_t>(nsel) * sizeof(double));
+            std::memset(F + cw * (static_cast<size_t>(k) * count + w0), 0,
+                        cw * static_cast<size_t>(nsel) * sizeof(double));
         for (int m = ay.m0[ii]; m < ay.m1[ii]; ++m) {
           const size_t row = static_cast<size_t>(ay.o0[ii] + m) * static_cast<size_t>(b.ncols);
           const size_t dst = static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count) + w0;
@@ -552,16 +586,19 @@ struct Mp2D::Impl {
           for (int k = 0; k < runs; ++k) {
             const size_t c = row + static_cast<size_t>(k * npx + ia);
             const size_t d = dst + static_cast<size_t>(k * run_len);
+            const int len = static_cast<int>(cw) * run_len;
             if (first)
-              scale(F + 2 * d, s.A.get() + 2 * c, g[m], 2 * run_len);
+              scale(F + cw * d, s.A.get() + cw * c, g[m], len);
             else
-              axpy(F + 2 * d, s.A.get() + 2 * c, g[m], 2 * run_len);
+              axpy(F + cw * d, s.A.get() + cw * c, g[m], len);
           }
         }
       }
-      if (Lf > 1) {
+      if (Lf > 1 && b.real) {
+        fftw_execute_r2r(lay->plan(kR2HC, Lf, count), F, F);
+      } else if (Lf > 1) {
         auto* Fc = reinterpret_cast<fftw_complex*>(F);
-        fftw_execute_dft(lay->plan(false, Lf, count), Fc, Fc);
+        fftw_execute_dft(lay->plan(kC2C, Lf, count), Fc, Fc);
       }
       for (int iy = i0; iy < i1; ++iy) {
         const size_t cy = static_cast<size_t>(ay.cls[static_cast<size_t>(iy)]);
@@ -575,8 +612,12 @@ struct Mp2D::Impl {
           for (int k = 0; k < runs; ++k) {
             const size_t qk = q + static_cast<size_t>(k * npx + ia);
             const size_t fk = f + static_cast<size_t>(k * run_len);
-            energies(F + 2 * fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk, run_len, jy,
-                     emax.data() + k * run_len, jbest.data() + k * run_len);
+            if (b.real)
+              energies_re(F + fk, b.qa.data() + qk, run_len, jy, emax.data() + k * run_len,
+                          jbest.data() + k * run_len);
+            else
+              energies(F + 2 * fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk, run_len,
+                       jy, emax.data() + k * run_len, jbest.data() + k * run_len);
           }
         }
         // Best over kx per window (an exact tie keeps the lower kx).
@@ -736,8 +777,8 @@ Mp2DMatch Mp2D::match() const {
   cd X = 0;
   for (int m = ay.m0[uy]; m < ay.m1[uy]; ++m) {
     const size_t row = static_cast<size_t>(ay.o0[uy] + m) * static_cast<size_t>(b.ncols) + c;
-    X += g[m] * cd(I.st[bb].A[2 * row], I.st[bb].A[2 * row + 1]) *
-         std::polar(1.0, -2 * kPi * double((jy * m) % ay.Lf) / ay.Lf);
+    const cd a = b.real ? cd(I.st[bb].A[row]) : cd(I.st[bb].A[2 * row], I.st[bb].A[2 * row + 1]);
+    X += g[m] * a * std::polar(1.0, -2 * kPi * double((jy * m) % ay.Lf) / ay.Lf);
   }
   const int cx = ax.cls[static_cast<size_t>(ix)], cy = ay.cls[uy];
   const double S0 = ax.S[static_cast<size_t>(cx)] * ay.S[static_cast<size_t>(cy)];
