@@ -135,7 +135,7 @@ def main():
               f"{sp(first, nf)} | {fmt(nxt)} | {1/nxt:.0f} | {1/pur:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
             print(lines[-1], flush=True)
     P("")
-    P("mp2d hands half of a full recomputation's blocks (a new shape, or an atom as wide as the array) to")
+    P("mp2d shares the blocks of a full recomputation (a new shape, Mp2D::reset) with")
     P("one helper thread: its CPU times above are the whole process's (both threads, the helper's")
     P("polling included). Wall-clock times of the same runs:")
     P("")
