@@ -116,10 +116,9 @@ struct BlockLayout {
 enum PlanKind { kC2C, kR2C, kR2HC };  // in place, out of place (interleaved out), in place
 
 struct PlanKey {
-  int r2c;
-  int Lf, count;
+  int kind, Lf, count;
   bool operator<(const PlanKey& o) const {
-    return std::tie(r2c, Lf, count) < std::tie(o.r2c, o.Lf, o.count);
+    return std::tie(kind, Lf, count) < std::tie(o.kind, o.Lf, o.count);
   }
 };
 
@@ -129,7 +128,7 @@ struct PlanKey {
 // batch: 2-3x faster than split arrays for these lengths).
 struct Layout {
   int rows = 0, cols = 0;
-  size_t sep = 0;  // >= Lf * count of any transform batch of this layout (scratch sizes)
+  size_t batch_max = 0;  // >= Lf * count of any transform batch of this layout (scratch sizes)
   std::vector<BlockLayout> blocks;
   std::vector<size_t> order;  // blocks by decreasing work (full recomputation)
   mutable std::mutex mu;
@@ -148,7 +147,7 @@ struct Layout {
     if (p) return p;
     std::lock_guard<std::mutex> gf(detail::fftw_lock());
     fftw_iodim dim{Lf, count, count}, many{count, 1, 1};
-    double *in = pin.get(sep), *z = pz.get(2 * sep);
+    double *in = pin.get(batch_max), *z = pz.get(2 * batch_max);
     auto* zc = reinterpret_cast<fftw_complex*>(z);
     // fftw_malloc'd like the engines' scratch: the same alignment.
     const fftw_r2r_kind hc = FFTW_R2HC;
@@ -279,7 +278,7 @@ std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionar
     make_forms(b);
     // Batches hold at most max(kBatch, one row's or one window row's transforms).
     const size_t most = static_cast<size_t>(pad(std::max({kBatch, rows, b.ncols})));
-    L->sep = std::max(L->sep, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
+    L->batch_max = std::max(L->batch_max, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
     L->blocks.push_back(std::move(b));
   }
   // Work of a full pass ~ fold lengths x columns of both steps.
@@ -505,7 +504,7 @@ struct Mp2D::Impl {
     for (int i0 = ia; i0 < ib; i0 += chunk) {
       const int i1 = std::min(ib, i0 + chunk), count = pad((i1 - i0) * nrp);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      double* in = scratch_in().get(lay->sep);
+      double* in = scratch_in().get(lay->batch_max);
       std::memset(in, 0, n * sizeof(double));
       for (int ix = i0; ix < i1; ++ix) {
         const size_t ii = static_cast<size_t>(ix);
@@ -517,7 +516,7 @@ struct Mp2D::Impl {
                    static_cast<size_t>(ya),
                g[m], nr);
       }
-      double* out = scratch_z().get(2 * lay->sep);
+      double* out = scratch_z().get(2 * lay->batch_max);
       if (b.real) {
         if (Lf > 1) fftw_execute_r2r(lay->plan(kR2HC, Lf, count), in, in);  // [X0, X1], real
       } else if (Lf > 1) {
@@ -563,7 +562,7 @@ struct Mp2D::Impl {
       const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
       const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
       const size_t cw = b.real ? 1 : 2;  // doubles per value
-      double* F = b.real ? scratch_in().get(lay->sep) : scratch_z().get(2 * lay->sep);
+      double* F = b.real ? scratch_in().get(lay->batch_max) : scratch_z().get(2 * lay->batch_max);
       (void)n;
       const size_t used = static_cast<size_t>((i1 - i0) * nsel);
       for (int k = 0; k < Lf; ++k)  // the padding transforms
