@@ -399,6 +399,13 @@ PA_MP2D_HOT void energies_re(const double* __restrict z, const double* __restric
   }
 }
 
+// max(-1, e[0..n))
+PA_MP2D_HOT double row_max(const double* __restrict e, int n) {
+  double m = -1;
+  for (int i = 0; i < n; ++i) m = e[i] > m ? e[i] : m;
+  return m;
+}
+
 // dst[i] = src[i * stride]
 void gather(double* __restrict dst, const double* __restrict src, int stride, int n) {
   for (int i = 0; i < n; ++i) dst[i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
@@ -633,17 +640,13 @@ struct Mp2D::Impl {
       }
     }
     for (int iy = ya; iy < yb; ++iy) {
-      double m = -1;
-      int mi = 0;
-      for (int ix = 0; ix < npx; ++ix) {
-        const int wi = iy * npx + ix;
-        if (s.bestE[static_cast<size_t>(wi)] > m) {
-          m = s.bestE[static_cast<size_t>(wi)];
-          mi = wi;
-        }
-      }
+      // The row's maximum (a vectorized reduction), then its first window.
+      const double* e = s.bestE.data() + static_cast<size_t>(iy) * static_cast<size_t>(npx);
+      const double m = row_max(e, npx);
+      int ix = 0;
+      while (ix + 1 < npx && e[ix] != m) ++ix;
       s.rowE[static_cast<size_t>(iy)] = m;
-      s.rowI[static_cast<size_t>(iy)] = mi;
+      s.rowI[static_cast<size_t>(iy)] = iy * npx + ix;
     }
     s.maxE = -1;
     for (int iy = 0; iy < ay.npos; ++iy)
