@@ -30,7 +30,8 @@
 #include <thread>              // std::thread, std::this_thread::yield
 #include <tuple>               // std::tuple
 
-#include <fftw3.h>  // fftw_plan_guru_dft(_r2c), fftw_execute_dft(_r2c)
+#include <fftw3.h>   // fftw_plan_guru_dft(_r2c), fftw_execute_dft(_r2c)
+#include <unistd.h>  // getpid
 
 #include "fftw_util.hpp"  // fftw_lock
 #include "greedy.hpp"     // greedy_plan, Support
@@ -320,7 +321,7 @@ class Helper {
   bool post(std::function<void()> f) {
     {
       std::lock_guard<std::mutex> g(mu_);
-      if (busy_) return false;
+      if (busy_ || getpid() != pid_) return false;  // a forked child has no helper thread
       busy_ = true;
       job_ = std::move(f);
       done_.store(false);
@@ -336,7 +337,7 @@ class Helper {
   }
 
  private:
-  Helper() {
+  Helper() : pid_(getpid()) {
     std::thread([this] { loop(); }).detach();
   }
   void loop() {
@@ -360,6 +361,7 @@ class Helper {
   std::condition_variable cv_;
   std::function<void()> job_;
   bool busy_ = false;
+  const pid_t pid_;
   std::atomic<bool> pending_{false}, done_{true};
 };
 
