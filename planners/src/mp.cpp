@@ -5,6 +5,7 @@
 #include <algorithm>  // std::max, std::min, std::fill
 #include <cmath>      // std::cos, std::log2
 #include <complex>    // std::complex
+#include <cstring>    // std::memcpy
 #include <map>        // std::map
 #include <memory>     // std::unique_ptr, std::shared_ptr
 #include <mutex>      // std::lock_guard
@@ -74,6 +75,22 @@ fftw_plan cached_r2c(int Lf, int howmany) {
   return p;
 }
 
+// Complex forward transforms of howmany contiguous rows of Lf (batch of frame pairs).
+fftw_plan cached_c2c(int Lf, int howmany) {
+  static std::map<std::pair<int, int>, fftw_plan> plans;
+  std::lock_guard<std::mutex> g(detail::fftw_lock());
+  fftw_plan& p = plans[{Lf, howmany}];
+  if (!p) {
+    fftw_complex* in = fftw_alloc_complex(static_cast<size_t>(Lf) * howmany);
+    fftw_complex* out = fftw_alloc_complex(static_cast<size_t>(Lf) * howmany);
+    p = fftw_plan_many_dft(1, &Lf, howmany, in, nullptr, 1, Lf, out, nullptr, 1, Lf, FFTW_FORWARD,
+                           FFTW_ESTIMATE);
+    fftw_free(in);
+    fftw_free(out);
+  }
+  return p;
+}
+
 // fftw_malloc'd arrays (SIMD alignment for the batch plans), recycled per thread: an engine's
 // frame buffers are large enough for malloc to map fresh pages each time, and the page faults
 // cost as much as the correlations.
@@ -130,6 +147,10 @@ using FftwComplex = FftwArray<cd>;
 // subtracted atom change; their FFTs are redone, everything else is kept.
 namespace {
 
+// Frames per batch FFT: a batch's input and output (at most 32 x 128 samples) stay in L1/L2
+// between the fold, the FFT and the energies; whole-block buffers were written back to memory.
+constexpr int kBatch = 32;
+
 struct BlockGeo {
   double s = kInf;
   bool full = false;    // the window covers the whole raster (periodic envelope or cosine)
@@ -141,13 +162,24 @@ struct BlockGeo {
   bool regular = true;       // positions k * hop cover the raster evenly (N % hop == 0)
   std::vector<int> pos, n0;  // position and first sample (in [0, N)) of each frame
   std::vector<double> win;
+  int T = 1;               // the window spans T FFT lengths
+  std::vector<double> wp;  // win, zero-padded to T * Lf samples (the fold's loops have no tail)
   double S0 = 0;
-  // The Gram at bin j depends on a frame only through s0 = n0 mod Lf: per such phase class the
-  // energy is A qu^2 + B qu qv + C qv^2 (pair_energy with the Gram solved once).
+  // A frame is folded from its own first sample (sample m of the window goes to bin m mod Lf),
+  // so bin j is the correlation with w_m e^{-2 pi i j m / Lf}: the carrier's phase at the frame's
+  // start only turns it, and the energy (a projection onto span{w cos, w sin}) does not change.
+  // Every frame then shares one Gram per bin, class 0: energy A qu^2 + B qu qv + C qv^2 with
+  // qu = sum r w cos, qv = sum r w sin (pair_energy with the Gram solved once). Only where Lf does
+  // not divide N and a frame runs over the raster's end does the carrier restart inside it: such
+  // a frame is its own class (1, 2, ...), by direct sums over the true indices.
   std::vector<int> cls;         // per frame
   std::vector<double> A, B, C;  // class x nb
-  std::vector<double> Er, Ei;   // direct: class x nb x Lw, w_m e^{-2 pi i j (s0 + m) / Lf}
-  fftw_plan batch = nullptr, one = nullptr;
+  std::vector<double> tc, ts;   // direct: nb x Lw taps w_m cos(2 pi j m / Lf), w_m sin(...)
+  // small: frames every hop modules (hop divides Lf and N, Lf <= 16) are evaluated many at a time
+  // (Mp1D::Impl::small); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where exactly 0).
+  bool small = false;
+  std::vector<double> dc, ds;
+  fftw_plan batch = nullptr, one = nullptr, pairs = nullptr;
 };
 
 struct Layout {
@@ -199,8 +231,11 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       b.pos.push_back(p);
       b.n0.push_back(((p - b.h) % N + N) % N);
     }
-    if (!b.full) L->pad = std::max(L->pad, b.Lw);
     const int Lf = b.Lf;
+    b.T = (b.Lw + Lf - 1) / Lf;
+    b.wp.assign(static_cast<size_t>(b.T * Lf), 0.0);
+    std::copy(b.win.begin(), b.win.end(), b.wp.begin());
+    if (!b.full) L->pad = std::max(L->pad, b.T * Lf);
     std::vector<double> w2f(static_cast<size_t>(Lf), 0.0);
     b.S0 = 0;
     for (int m = 0; m < b.Lw; ++m) {
@@ -220,57 +255,65 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
         if (k > 0 && k < Lf - k) W2[static_cast<size_t>(Lf - k)] = std::conj(fo.p[k]);
       }
     }
-    // Z = sum_m w_m^2 e^{4 pi i j (s0 + m) / Lf} = e^{4 pi i j s0 / Lf} conj(W2[2j]).
-    std::vector<int> cls_of(static_cast<size_t>(Lf), -1);
-    int ncls = 0;
-    for (int n0 : b.n0) {
-      const int s0 = n0 % Lf;
-      // A frame that wraps where Lf does not divide N sees the carrier restart at module 0: its
-      // Gram is its own class, from the true indices (residual-independent, so computed here).
-      const bool wraps = !b.exact && n0 + b.Lw > N;
-      if (wraps || cls_of[static_cast<size_t>(s0)] < 0) {
-        if (wraps)
-          b.cls.push_back(ncls++);
-        else
-          cls_of[static_cast<size_t>(s0)] = ncls++;
-        for (int j = 0; j < b.nb; ++j) {
-          cd Z = std::polar(1.0, 2 * kPi * double((2L * j * s0) % Lf) / Lf) *
-                 std::conj(W2[static_cast<size_t>((2 * j) % Lf)]);
-          if (wraps) {
-            Z = 0;
-            for (int m = 0; m < b.Lw; ++m) {
-              const double w = b.win[static_cast<size_t>(m)];
-              Z += w * w * std::polar(1.0, 4 * kPi * double((long(j) * ((n0 + m) % N)) % Lf) / Lf);
-            }
+    // Per class and bin the Gram of {w cos, w sin}, Z = sum_m w_m^2 e^{4 pi i (phase of m)}, solved
+    // once. Class 0 (frame-relative carrier): Z = conj(W2[2j]). A wrapping frame of an inexact
+    // block: the carrier of the true indices.
+    auto add_class = [&](int n0, bool wraps) {
+      for (int j = 0; j < b.nb; ++j) {
+        cd Z = std::conj(W2[static_cast<size_t>((2 * j) % Lf)]);
+        if (wraps) {
+          Z = 0;
+          for (int m = 0; m < b.Lw; ++m) {
+            const double w = b.win[static_cast<size_t>(m)];
+            Z += w * w * std::polar(1.0, 4 * kPi * double((long(j) * ((n0 + m) % N)) % Lf) / Lf);
           }
-          const double uu = 0.5 * (b.S0 + Z.real()), vv = 0.5 * (b.S0 - Z.real()),
-                       uv = 0.5 * Z.imag();
-          const double det = uu * vv - uv * uv;
-          double ca = 0, cb = 0, cc = 0;
-          if (det > 1e-12 * b.S0 * b.S0) {
-            ca = vv / det;
-            cb = -2.0 * uv / det;
-            cc = uu / det;
-          } else if (uu >= vv) {
-            ca = uu > 0 ? 1.0 / uu : 0.0;
-          } else {
-            cc = 1.0 / vv;
-          }
-          b.A.push_back(ca);
-          b.B.push_back(cb);
-          b.C.push_back(cc);
-          if (b.direct)
-            for (int m = 0; m < b.Lw; ++m) {
-              const cd e = b.win[static_cast<size_t>(m)] *
-                           std::polar(1.0, -2 * kPi * double((long(j) * (s0 + m)) % Lf) / Lf);
-              b.Er.push_back(e.real());
-              b.Ei.push_back(e.imag());
-            }
         }
+        const double uu = 0.5 * (b.S0 + Z.real()), vv = 0.5 * (b.S0 - Z.real()),
+                     uv = 0.5 * Z.imag();
+        const double det = uu * vv - uv * uv;
+        double ca = 0, cb = 0, cc = 0;
+        if ((2 * j) % Lf == 0) {
+          ca = uu > 0 ? 1.0 / uu : 0.0;  // carrier +-1: no sine part
+        } else if (det > 1e-12 * b.S0 * b.S0) {
+          ca = vv / det;
+          cb = -2.0 * uv / det;
+          cc = uu / det;
+        } else if (uu >= vv) {
+          ca = uu > 0 ? 1.0 / uu : 0.0;
+        } else {
+          cc = 1.0 / vv;
+        }
+        b.A.push_back(ca);
+        b.B.push_back(cb);
+        b.C.push_back(cc);
       }
-      if (!wraps) b.cls.push_back(cls_of[static_cast<size_t>(s0)]);
+    };
+    add_class(0, false);
+    int ncls = 1;
+    for (int n0 : b.n0) {
+      const bool wraps = !b.exact && n0 + b.Lw > N;
+      if (wraps) add_class(n0, true);
+      b.cls.push_back(wraps ? ncls++ : 0);
     }
-    b.batch = cached_r2c(Lf, static_cast<int>(b.pos.size()));
+    b.small = !b.full && b.exact && b.regular && Lf <= 16 && Lf % b.hop == 0;
+    if (b.small)
+      for (int j = 0; j < b.nb; ++j)
+        for (int k = 0; k < Lf; ++k) {
+          const long jk = (long(j) * k) % Lf;
+          b.dc.push_back(4 * jk == Lf || 4 * jk == 3 * Lf ? 0.0
+                                                          : std::cos(2 * kPi * double(jk) / Lf));
+          b.ds.push_back(2 * jk == 0 || 2 * jk == Lf ? 0.0 : std::sin(2 * kPi * double(jk) / Lf));
+        }
+    if (b.direct)
+      for (int j = 0; j < b.nb; ++j)
+        for (int m = 0; m < b.Lw; ++m) {
+          const double ang = 2 * kPi * double((long(j) * m) % Lf) / Lf;
+          const double w = b.win[static_cast<size_t>(m)];
+          b.tc.push_back(w * std::cos(ang));
+          b.ts.push_back((2 * j) % Lf == 0 ? 0.0 : w * std::sin(ang));
+        }
+    b.batch = cached_r2c(Lf, kBatch);
+    b.pairs = cached_c2c(Lf, kBatch / 2);
     b.one = cached_r2c(Lf, 1);
     L->blocks.push_back(std::move(b));
   }
@@ -297,13 +340,34 @@ std::shared_ptr<const Layout> layout(int N, const MpDictionary& d) {
 
 }  // namespace
 
+namespace {
+
+// The largest of e[0 .. n) and 0, two lanes at a time in two registers (GCC vector extension:
+// SSE2 on x86-64, NEON on the Pi). Floating-point max is exact, so the lanes' order does not
+// change the result.
+typedef double v2d __attribute__((vector_size(16)));
+inline double max_of(const double* e, int n) {
+  v2d m0 = {0, 0}, m1 = {0, 0};
+  int j = 0;
+  for (; j + 4 <= n; j += 4) {
+    v2d a, c;
+    std::memcpy(&a, e + j, sizeof a);
+    std::memcpy(&c, e + j + 2, sizeof c);
+    m0 = a > m0 ? a : m0;
+    m1 = c > m1 ? c : m1;
+  }
+  m0 = m1 > m0 ? m1 : m0;
+  double best = std::max(m0[0], m0[1]);
+  for (; j < n; ++j) best = e[j] > best ? e[j] : best;
+  return best;
+}
+
+}  // namespace
+
 struct Mp1D::Impl {
   struct Block {
     const BlockGeo* g = nullptr;
-    std::unique_ptr<FftwReal> in;      // frames x Lf (FFT blocks)
-    std::unique_ptr<FftwComplex> out;  // frames x nb
-    std::vector<double> bestE;
-    std::vector<int> bestJ;
+    std::vector<double> bestE;  // per frame: the largest energy of its bins
     std::vector<double> cmaxE;  // per chunk of kChunk frames: its best
     std::vector<int> cmaxI;
     double maxE = -1;
@@ -313,25 +377,18 @@ struct Mp1D::Impl {
   int N = 0;
   std::shared_ptr<const Layout> L;
   Eigen::VectorXd r;
-  std::vector<double> rp;    // r, then its first L->pad samples again: windows never wrap in it
-  std::vector<double> escr;  // one frame's energies
+  std::vector<double> rp;  // r, then its first L->pad samples again: windows never wrap in it
   std::vector<Block> blocks;
 
   void init(const Eigen::VectorXd& signal, const MpDictionary& dict) {
     N = static_cast<int>(signal.size());
     L = layout(N, dict);
     blocks.resize(L->blocks.size());
-    size_t nbmax = 0;
-    for (const auto& g : L->blocks) nbmax = std::max(nbmax, static_cast<size_t>(g.nb));
-    escr.resize(nbmax);
     for (size_t i = 0; i < blocks.size(); ++i) {
       Block& b = blocks[i];
       b.g = &L->blocks[i];
       const size_t nf = b.g->pos.size();
-      b.in = std::make_unique<FftwReal>(nf * static_cast<size_t>(b.g->Lf));
-      b.out = std::make_unique<FftwComplex>(nf * static_cast<size_t>(b.g->nb));
       b.bestE.assign(nf, 0.0);
-      b.bestJ.assign(nf, 0);
       b.cmaxE.assign((nf + kChunk - 1) / kChunk, -1.0);
       b.cmaxI.assign(b.cmaxE.size(), 0);
     }
@@ -344,144 +401,175 @@ struct Mp1D::Impl {
       std::copy(r.data(), r.data() + std::min(N, N + L->pad - n), rp.data() + n);
     for (auto& b : blocks) recompute(b);
   }
-  void fill(Block& b, int i);
-  void transform(Block& b, int i);
-  void energies(Block& b, int i, bool fft);
+  void fill(const Block& b, int i, double* in) const;  // frame i's folded input (Lf samples)
+  // All nb energies of frame i into e: from its FFT X, or (X null) by direct sums.
+  void frame_energies(const Block& b, int i, const cd* X, double* e) const;
+  // Frame i's energies by its own FFT (FFT blocks) or direct sums (direct blocks) into e.
+  void frame_all(const Block& b, int i, double* e) const;
   void frame(Block& b, int i) {  // one frame after a local change
-    if (!b.g->direct) {
-      fill(b, i);
-      transform(b, i);
-    }
-    energies(b, i, !b.g->direct);
+    thread_local std::vector<double> e;
+    e.resize(static_cast<size_t>(b.g->nb));
+    frame_all(b, i, e.data());
+    b.bestE[static_cast<size_t>(i)] = max_of(e.data(), b.g->nb);
   }
+  int best_bin(const Block& b, int i) const;
+  void batches(Block& b);
   void chunk_max(Block& b, int c);
   void block_max(Block& b);
-  void bank(Block& b);
+  void small(Block& b);
   void recompute(Block& b) {
     const BlockGeo& G = *b.g;
     const int nf = static_cast<int>(G.pos.size());
-    if (G.direct && G.hop == 1 && G.exact) {
-      bank(b);
-      for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
-      block_max(b);
-      return;
-    }
-    // All frames: one batch FFT, whatever Lf.
-    for (int i = 0; i < nf; ++i) fill(b, i);
-    fftw_execute_dft_r2c(G.batch, b.in->p, reinterpret_cast<fftw_complex*>(b.out->p));
-    for (int i = 0; i < nf; ++i) energies(b, i, true);
+    if (G.small)
+      small(b);
+    else
+      batches(b);
     for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
     block_max(b);
   }
 };
 
-// A small-scale block with a frame at every module, as a filter bank: per bin j, the residual
-// modulated by e^{-2 pi i j n / Lf} filtered by the window, then the quadratic forms, all as loops
-// over the position (the per-frame path is dominated by its overhead at these sizes).
-void Mp1D::Impl::bank(Block& b) {
-  const BlockGeo& G = *b.g;
-  const int Lf = G.Lf, nb = G.nb, Lw = G.Lw, h = G.h;
-  // Frame q reads modules (q - h + m) mod N, m < Lw: with y extended as ye[t] = y((t - h) mod N)
-  // every frame is one contiguous run ye[q .. q + Lw). (Lf divides N here, so the carrier's phase
-  // is the same for any representative of the module index.)
-  const int M = N + Lw - 1;
-  thread_local std::vector<double> yr, yi, qr, qi;
-  yr.resize(static_cast<size_t>(M));
-  yi.resize(static_cast<size_t>(M));
-  constexpr int kq = 512;  // positions per pass: the accumulators and inputs stay in L1
-  qr.resize(kq);
-  qi.resize(kq);
-  std::fill(b.bestE.begin(), b.bestE.end(), 0.0);
-  std::fill(b.bestJ.begin(), b.bestJ.end(), 0);
-  const double* w = G.win.data();
-  for (int j = 0; j < nb; ++j) {
-    const bool real = (2 * j) % Lf == 0;  // carrier +-1: no imaginary part
-    double cs[8], sn[8];                  // Lf <= 8 here
+namespace {
+
+typedef double v4d __attribute__((vector_size(32)));  // GCC vector extension: 4 lanes
+__attribute__((always_inline)) inline v4d ld4(const double* p) {
+  v4d v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+typedef double v8d __attribute__((vector_size(64)));  // 8 lanes: one AVX-512 register
+__attribute__((always_inline)) inline v8d ld8(const double* p) {
+  v8d v;
+  __builtin_memcpy(&v, p, sizeof v);
+  return v;
+}
+
+// The block's frames eight at a time: the eight folded inputs, their DFTs by definition
+// (Lf x nb products) and the quadratic forms in registers (two v4d per quantity), every operation
+// over the eight frames. Inlined into the callers' clones, so it is compiled once per target.
+template <int Lf>
+__attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const double* Y, int Ml,
+                                                        double* bestE) {
+  constexpr int nb = Lf / 2 + 1;
+  const int hop = G.hop, T = G.T, nf = static_cast<int>(G.pos.size());
+  const double* wp = G.wp.data();
+  const double* dc = G.dc.data();
+  const double* ds = G.ds.data();
+  for (int i0 = 0; i0 < nf; i0 += 8) {
+    v8d F[Lf];
     for (int k = 0; k < Lf; ++k) {
-      const double ang = 2 * kPi * double((j * k) % Lf) / Lf;
-      cs[k] = std::cos(ang);
-      sn[k] = -std::sin(ang);
+      const double* y = Y + static_cast<size_t>(k % hop) * Ml + i0 + k / hop;
+      F[k] = wp[k] * ld8(y);
+      for (int t = 1; t < T; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
     }
-    // The carrier's index k = n mod Lf by a counter (not a division per module); Lf divides N,
-    // so k restarts with n.
-    const int nstart = ((-h) % N + N) % N;
-    for (int t = 0, n = nstart, k = nstart % Lf; t < M; ++t) {
-      yr[static_cast<size_t>(t)] = r(n) * cs[k];
-      yi[static_cast<size_t>(t)] = r(n) * sn[k];
-      if (++k == Lf) k = 0;
-      if (++n == N) n = k = 0;
-    }
-    for (int q0 = 0; q0 < N; q0 += kq) {
-      const int nq = std::min(kq, N - q0);
-      double* __restrict ar = qr.data();
-      double* __restrict ai = qi.data();
-      std::fill(ar, ar + nq, 0.0);
-      std::fill(ai, ai + nq, 0.0);
-      for (int m = 0; m < Lw; ++m) {
-        const double wm = w[m];
-        const double* __restrict y = yr.data() + q0 + m;
-        for (int q = 0; q < nq; ++q) ar[q] += wm * y[q];
-        if (!real) {
-          const double* __restrict z = yi.data() + q0 + m;
-          for (int q = 0; q < nq; ++q) ai[q] += wm * z[q];
+    v8d best = {};
+    for (int j = 0; j < nb; ++j) {
+      const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
+                   C = G.C[static_cast<size_t>(j)];
+      v8d u = {}, e;
+      if ((2 * j) % Lf == 0) {  // carrier +-1: no sine part
+        for (int k = 0; k < Lf; ++k) u += dc[j * Lf + k] * F[k];
+        e = A * u * u;
+      } else {
+        v8d v = {};
+        for (int k = 0; k < Lf; ++k) {
+          u += dc[j * Lf + k] * F[k];
+          v += ds[j * Lf + k] * F[k];
         }
+        e = A * u * u + B * u * v + C * v * v;
       }
-      for (int q = 0; q < nq; ++q) {
-        const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(q0 + q)]) * nb + j;
-        const double qu = ar[q], qv = -ai[q];
-        const double e = G.A[c0] * qu * qu + G.B[c0] * qu * qv + G.C[c0] * qv * qv;
-        if (e > b.bestE[static_cast<size_t>(q0 + q)]) {
-          b.bestE[static_cast<size_t>(q0 + q)] = e;
-          b.bestJ[static_cast<size_t>(q0 + q)] = j;
-        }
-      }
+      best = e > best ? e : best;
     }
+    double out[8];
+    __builtin_memcpy(out, &best, sizeof best);
+    std::copy(out, out + std::min(8, nf - i0), bestE + i0);
   }
 }
 
-void Mp1D::Impl::fill(Block& b, int i) {
+__attribute__((target_clones("default", "avx2", "avx512f"))) void small_any(const BlockGeo& G,
+                                                                            const double* Y, int Ml,
+                                                                            double* bestE) {
+  switch (G.Lf) {
+    case 1:
+      small_kernel<1>(G, Y, Ml, bestE);
+      break;
+    case 2:
+      small_kernel<2>(G, Y, Ml, bestE);
+      break;
+    case 4:
+      small_kernel<4>(G, Y, Ml, bestE);
+      break;
+    case 8:
+      small_kernel<8>(G, Y, Ml, bestE);
+      break;
+    default:
+      small_kernel<16>(G, Y, Ml, bestE);
+      break;
+  }
+}
+
+}  // namespace
+
+// A small-scale block (Lf <= 16, frames every hop modules, hop dividing Lf and N): many frames at
+// a time (small_kernel); the per-frame path (a call, an FFTW execute and a short loop per frame)
+// cost several times as much at these sizes.
+void Mp1D::Impl::small(Block& b) {
   const BlockGeo& G = *b.g;
-  const int Lf = G.Lf;
-  double* in = b.in->p + static_cast<size_t>(i) * Lf;
-  std::fill(in, in + Lf, 0.0);
+  const int hop = G.hop, nf = static_cast<int>(G.pos.size()), h = G.h;
+  // Frame i reads ye[hop i + m], m < T Lf, ye[t] = r((t - h) mod N). Split by t mod hop:
+  // sample hop (i + a) + c of ye is Y[c][i + a], so every lane's load is contiguous.
+  const int Ml = nf + G.T * G.Lf / hop + 8;
+  thread_local std::vector<double> Y;
+  Y.resize(static_cast<size_t>(hop) * Ml);
+  for (int c = 0; c < hop; ++c) {
+    double* y = Y.data() + static_cast<size_t>(c) * Ml;
+    int n = ((c - h) % N + N) % N;
+    for (int m = 0; m < Ml;) {
+      // runs of modules n, n + hop, ... up to the raster's end
+      const int run = std::min(Ml - m, (N - 1 - n) / hop + 1);
+      for (int k = 0; k < run; ++k) y[m + k] = r(n + k * hop);
+      m += run;
+      n = (n + run * hop) % N;
+    }
+  }
+  small_any(G, Y.data(), Ml, b.bestE.data());
+}
+
+// Frame i's input: its window's samples folded from the frame's first sample (sample m to bin
+// m mod Lf), T contiguous runs of Lf.
+__attribute__((target_clones("default", "avx2", "avx512f"))) void Mp1D::Impl::fill(
+    const Block& b, int i, double* __restrict in) const {
+  const BlockGeo& G = *b.g;
+  const int Lf = G.Lf, T = G.T;
   const int n0 = G.n0[static_cast<size_t>(i)];
-  const double* w = G.win.data();
-  if (G.full) {  // the whole raster, wrapping once
-    int n = n0, k = n0 % Lf;
-    for (int m = 0; m < G.Lw; ++m) {
-      in[k] += r(n) * w[m];
-      if (++n == N) n = 0;
-      if (++k == Lf) k = 0;
-    }
-    return;
+  const double* __restrict w = G.wp.data();
+  const double* __restrict rr = rp.data() + n0;  // windows never wrap in rp
+  thread_local std::vector<double> rot;
+  if (G.full) {  // the whole raster from n0, wrapping once
+    rot.resize(static_cast<size_t>(N));
+    std::copy(r.data() + n0, r.data() + N, rot.data());
+    std::copy(r.data(), r.data() + n0, rot.data() + (N - n0));
+    rr = rot.data();
   }
-  const double* rr = rp.data() + n0;  // windows never wrap in rp
-  for (int m = 0, k = n0 % Lf; m < G.Lw;) {
-    const int run = std::min(G.Lw - m, Lf - k);
-    for (int t = 0; t < run; ++t) in[k + t] += rr[m + t] * w[m + t];
-    m += run;
-    k = 0;
+  for (int k = 0; k < Lf; ++k) in[k] = rr[k] * w[k];
+  for (int t = 1; t < T; ++t) {
+    const double* __restrict x = rr + static_cast<size_t>(t) * Lf;
+    const double* __restrict v = w + static_cast<size_t>(t) * Lf;
+    for (int k = 0; k < Lf; ++k) in[k] += x[k] * v[k];
   }
 }
 
-void Mp1D::Impl::transform(Block& b, int i) {
-  const BlockGeo& G = *b.g;
-  fftw_execute_dft_r2c(G.one, b.in->p + static_cast<size_t>(i) * G.Lf,
-                       reinterpret_cast<fftw_complex*>(b.out->p + static_cast<size_t>(i) * G.nb));
-}
-
-void Mp1D::Impl::energies(Block& b, int i, bool fft) {
+__attribute__((target_clones("default", "avx2", "avx512f"))) void Mp1D::Impl::frame_energies(
+    const Block& b, int i, const cd* Xc, double* __restrict e) const {
   const BlockGeo& G = *b.g;
   const int Lf = G.Lf, nb = G.nb;
   const int n0 = G.n0[static_cast<size_t>(i)];
-  double best = 0;
-  int bestj = 0;
-  if (!G.exact && n0 + G.Lw > N) {
-    // The bins are not periodic on the raster here: direct sums with the true indices, the
-    // carrier e^{-2 pi i j n / Lf} by one rotation per module (restarting where n wraps; a sincos
-    // per term made these few frames 90 % of a recomputation at odd N); the frame's own Gram
-    // class (make_layout).
-    const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(i)]) * nb;
+  const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(i)]) * nb;
+  const double* __restrict A = G.A.data() + c0, * __restrict B = G.B.data() + c0, * __restrict C = G.C.data() + c0;
+  if (c0 != 0) {
+    // A frame over the raster's end where Lf does not divide N: the carrier restarts at module
+    // 0, so direct sums over the true indices, the carrier e^{-2 pi i j n / Lf} by one rotation
+    // per module (a sincos per term made these few frames 90 % of a recomputation at odd N).
     for (int j = 0; j < nb; ++j) {
       cd Q = 0;
       const cd rot = std::polar(1.0, -2 * kPi * double(j) / Lf);
@@ -496,64 +584,164 @@ void Mp1D::Impl::energies(Block& b, int i, bool fft) {
         }
       }
       const double qu = Q.real(), qv = -Q.imag();
-      const size_t cj = c0 + static_cast<size_t>(j);
-      const double e = G.A[cj] * qu * qu + G.B[cj] * qu * qv + G.C[cj] * qv * qv;
-      if (e > best) {
-        best = e;
-        bestj = j;
+      e[j] = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
+    }
+  } else if (!Xc) {
+    const double* __restrict rr = rp.data() + n0;
+    const int Lw = G.Lw;
+    for (int j = 0; j < nb; ++j) {
+      const double* __restrict tc = G.tc.data() + static_cast<size_t>(j) * Lw;
+      const double* __restrict ts = G.ts.data() + static_cast<size_t>(j) * Lw;
+      double qu = 0, qv = 0;
+      for (int m = 0; m < Lw; ++m) {
+        qu += rr[m] * tc[m];
+        qv += rr[m] * ts[m];
       }
+      e[j] = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
     }
   } else {
-    const size_t c0 = static_cast<size_t>(G.cls[static_cast<size_t>(i)]) * nb;
-    const double *A = G.A.data() + c0, *B = G.B.data() + c0, *C = G.C.data() + c0;
-    if (!fft) {
-      const double* rr = rp.data() + n0;
-      const int Lw = G.Lw;
-      for (int j = 0; j < nb; ++j) {
-        const double* er = G.Er.data() + (c0 + static_cast<size_t>(j)) * Lw;
-        const double* ei = G.Ei.data() + (c0 + static_cast<size_t>(j)) * Lw;
-        double qr = 0, qi = 0;
-        for (int m = 0; m < Lw; ++m) {
-          qr += rr[m] * er[m];
-          qi += rr[m] * ei[m];
-        }
-        const double qu = qr, qv = -qi;
-        const double e = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
-        if (e > best) {
-          best = e;
-          bestj = j;
-        }
+    // X_j = sum in e^{-2 pi i j m / Lf} = qu - i qv.
+    const double* __restrict X = reinterpret_cast<const double*>(Xc);
+    for (int j = 0; j < nb; ++j) {
+      const double xr = X[2 * j], xi = X[2 * j + 1];
+      e[j] = A[j] * xr * xr - B[j] * xr * xi + C[j] * xi * xi;
+    }
+  }
+}
+
+// Per-thread FFT buffers of kBatch frames (fftw_malloc'd: the batch plans were planned on such).
+struct Scratch {
+  FftwReal in;
+  FftwComplex out;
+  Scratch(size_t n, size_t nb) : in(n), out(nb) {}
+};
+static Scratch& scratch(const Layout& L) {
+  thread_local std::unique_ptr<Scratch> s;
+  thread_local size_t cap_in = 0, cap_out = 0;
+  size_t in = 0, out = 0;
+  for (const auto& g : L.blocks) {
+    // real frames (k x Lf in, k x nb out) or pairs of them as complex rows (np x Lf each way)
+    const size_t k = std::min(g.pos.size(), static_cast<size_t>(kBatch)), np = (k + 1) / 2;
+    in = std::max(in, std::max(k, 2 * np) * static_cast<size_t>(g.Lf));
+    out = std::max(out, std::max(k * static_cast<size_t>(g.nb), np * static_cast<size_t>(g.Lf)));
+  }
+  if (!s || cap_in < in || cap_out < out) {
+    s.reset();  // back to the pool before the bigger one is taken
+    cap_in = std::max(cap_in, in);
+    cap_out = std::max(cap_out, out);
+    s = std::make_unique<Scratch>(cap_in, cap_out);
+  }
+  return *s;
+}
+
+void Mp1D::Impl::frame_all(const Block& b, int i, double* e) const {
+  const BlockGeo& G = *b.g;
+  if (G.direct || G.cls[static_cast<size_t>(i)] != 0) {
+    frame_energies(b, i, nullptr, e);
+    return;
+  }
+  Scratch& sc = scratch(*L);
+  fill(b, i, sc.in.p);
+  fftw_execute_dft_r2c(G.one, sc.in.p, reinterpret_cast<fftw_complex*>(sc.out.p));
+  frame_energies(b, i, sc.out.p, e);
+}
+
+// Every frame of an FFT block, kBatch at a time: fold, one batch FFT, energies.
+// The energies of a frame pair's bins from their joint FFT Z (z = a + i b):
+// A_j = (Z_j + conj Z_-j) / 2, B_j = (Z_j - conj Z_-j) / 2i, each then as frame_energies does.
+__attribute__((target_clones("default", "avx2", "avx512f"))) static void pair_energies(
+    const BlockGeo& G, const cd* Zc, double* __restrict ea, double* __restrict eb) {
+  const int Lf = G.Lf, nb = G.nb;
+  const double* __restrict Z = reinterpret_cast<const double*>(Zc);
+  const double* __restrict A = G.A.data(), * __restrict B = G.B.data(), * __restrict C = G.C.data();
+  for (int j = 0; j < nb; ++j) {
+    const int m = j == 0 ? 0 : Lf - j;
+    const double p = Z[2 * j], q = Z[2 * j + 1], u = Z[2 * m], v = Z[2 * m + 1];
+    const double ar = 0.5 * (p + u), ai = 0.5 * (q - v);
+    const double br = 0.5 * (q + v), bi = -0.5 * (p - u);
+    ea[j] = A[j] * ar * ar - B[j] * ar * ai + C[j] * ai * ai;
+    eb[j] = A[j] * br * br - B[j] * br * bi + C[j] * bi * bi;
+  }
+}
+
+void Mp1D::Impl::batches(Block& b) {
+  const BlockGeo& G = *b.g;
+  const int nf = static_cast<int>(G.pos.size()), Lf = G.Lf, nb = G.nb;
+  Scratch& sc = scratch(*L);
+  thread_local std::vector<double> e, fa, fb;
+  e.resize(static_cast<size_t>(2 * nb));
+  if (nf == 1) {  // one frame (the cosines): one real FFT
+    for (int i0 = 0; i0 < nf; i0 += kBatch) {
+      const int n = std::min(kBatch, nf - i0);
+      for (int k = 0; k < n; ++k) fill(b, i0 + k, sc.in.p + static_cast<size_t>(k) * Lf);
+      fftw_execute_dft_r2c(n == kBatch ? G.batch : cached_r2c(Lf, n), sc.in.p,
+                           reinterpret_cast<fftw_complex*>(sc.out.p));
+      for (int k = 0; k < n; ++k) {
+        const int i = i0 + k;
+        frame_energies(
+            b, i, G.cls[static_cast<size_t>(i)] ? nullptr : sc.out.p + static_cast<size_t>(k) * nb,
+            e.data());
+        b.bestE[static_cast<size_t>(i)] = max_of(e.data(), nb);
       }
-    } else {
-      // Two passes: the quadratic forms (vectorizable), then the first largest.
-      const double* X = reinterpret_cast<const double*>(b.out->p + static_cast<size_t>(i) * nb);
-      double* e = escr.data();
-      for (int j = 0; j < nb; ++j) {
-        const double qu = X[2 * j], qv = -X[2 * j + 1];
-        e[j] = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
-      }
-      for (int j = 0; j < nb; ++j) {
-        if (e[j] > best) {
-          best = e[j];
-          bestj = j;
-        }
+    }
+    return;
+  }
+  // Two real frames as one complex FFT, z = a + i b (FFTW's SIMD codelets are complex; its real
+  // ones are scalar), then A_j = (Z_j + conj Z_-j) / 2, B_j = (Z_j - conj Z_-j) / 2i.
+  fa.resize(static_cast<size_t>(Lf));
+  fb.resize(static_cast<size_t>(Lf));
+  cd* zin = reinterpret_cast<cd*>(sc.in.p);
+  cd* zout = sc.out.p;
+  constexpr int kPairs = kBatch / 2;
+  for (int i0 = 0; i0 < nf; i0 += kBatch) {
+    const int n = std::min(kBatch, nf - i0), np = (n + 1) / 2;
+    for (int k = 0; k < np; ++k) {
+      const int ia = i0 + 2 * k, ib = ia + 1;
+      fill(b, ia, fa.data());
+      if (ib < nf)
+        fill(b, ib, fb.data());
+      else
+        std::fill(fb.begin(), fb.end(), 0.0);
+      cd* z = zin + static_cast<size_t>(k) * Lf;
+      for (int m = 0; m < Lf; ++m)
+        z[m] = cd(fa[static_cast<size_t>(m)], fb[static_cast<size_t>(m)]);
+    }
+    fftw_execute_dft(np == kPairs ? G.pairs : cached_c2c(Lf, np),
+                     reinterpret_cast<fftw_complex*>(zin), reinterpret_cast<fftw_complex*>(zout));
+    for (int k = 0; k < np; ++k) {
+      const int ia = i0 + 2 * k, ib = ia + 1;
+      pair_energies(G, zout + static_cast<size_t>(k) * Lf, e.data(), e.data() + nb);
+      if (G.cls[static_cast<size_t>(ia)]) frame_energies(b, ia, nullptr, e.data());
+      b.bestE[static_cast<size_t>(ia)] = max_of(e.data(), nb);
+      if (ib < nf) {
+        if (G.cls[static_cast<size_t>(ib)]) frame_energies(b, ib, nullptr, e.data() + nb);
+        b.bestE[static_cast<size_t>(ib)] = max_of(e.data() + nb, nb);
       }
     }
   }
-  b.bestE[static_cast<size_t>(i)] = best;
-  b.bestJ[static_cast<size_t>(i)] = bestj;
 }
 
+// The frame's best bin (the first of the largest), recomputed: only the chosen frame's is ever
+// needed.
+int Mp1D::Impl::best_bin(const Block& b, int i) const {
+  thread_local std::vector<double> e;
+  const int nb = b.g->nb;
+  e.resize(static_cast<size_t>(nb));
+  frame_all(b, i, e.data());
+  int bj = 0;
+  for (int j = 1; j < nb; ++j)
+    if (e[static_cast<size_t>(j)] > e[static_cast<size_t>(bj)]) bj = j;
+  return bj;
+}
+
+// The chunk's largest energy (vectorized: max_of), then the first frame that has it.
 void Mp1D::Impl::chunk_max(Block& b, int c) {
   const int i0 = c * kChunk, i1 = std::min(static_cast<int>(b.bestE.size()), i0 + kChunk);
-  double e = -1;
+  const double* e = b.bestE.data();
+  const double m = max_of(e + i0, i1 - i0);
   int at = i0;
-  for (int i = i0; i < i1; ++i)
-    if (b.bestE[static_cast<size_t>(i)] > e) {
-      e = b.bestE[static_cast<size_t>(i)];
-      at = i;
-    }
-  b.cmaxE[static_cast<size_t>(c)] = e;
+  while (at < i1 - 1 && e[at] != m) ++at;
+  b.cmaxE[static_cast<size_t>(c)] = m;
   b.cmaxI[static_cast<size_t>(c)] = at;
 }
 
@@ -659,7 +847,7 @@ MpMatch Mp1D::match() const {
   if (!bb || bb->maxE <= 0) return {};
   const int i = bb->maxI;
   return fit(bb->g->s, bb->g->pos[static_cast<size_t>(i)],
-             double(bb->bestJ[static_cast<size_t>(i)]) / bb->g->Lf);
+             double(impl_->best_bin(*bb, i)) / bb->g->Lf);
 }
 
 MpMatch Mp1D::refine(const MpMatch& m0) const {
@@ -711,8 +899,7 @@ void Mp1D::subtract(int n0, const double* delta, int len) {
   const int c0 = n;
   for (int i = 0; i < len; ++i) {
     I.r(n) -= delta[i];
-    I.rp[static_cast<size_t>(n)] = I.r(n);
-    if (n < pad) I.rp[static_cast<size_t>(N + n)] = I.r(n);
+    for (int k = n; k < N + pad; k += N) I.rp[static_cast<size_t>(k)] = I.r(n);
     if (++n == N) n = 0;
   }
   thread_local std::vector<int> touched;
