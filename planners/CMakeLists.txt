@@ -8,7 +8,7 @@ find_package(CLI11 CONFIG REQUIRED)
 add_library(pinarray_planners STATIC
   src/shapes.cpp src/predict.cpp src/quantize.cpp src/sequential.cpp src/dct.cpp src/gabor.cpp
   src/mp.cpp src/mp2d.cpp src/omp.cpp src/rbf.cpp src/wave.cpp src/planner.cpp src/report.cpp
-  src/plan_io.cpp)
+  src/plan_io.cpp src/fork_join.cpp)
 target_include_directories(pinarray_planners PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(pinarray_planners PUBLIC pinarray::core Eigen3::Eigen pinarray_lcmtypes

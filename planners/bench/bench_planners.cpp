@@ -2,7 +2,9 @@
 // terms per second, and whole quantized plans. bench_compare.py runs these beside scipy/NumPy.
 #include <benchmark/benchmark.h>  // BENCHMARK, benchmark::State
 
+#include <chrono>  // std::chrono::milliseconds
 #include <memory>  // std::unique_ptr
+#include <thread>  // std::this_thread::sleep_for
 #include <vector>  // std::vector
 
 #include "pinarray/planners/dct.hpp"      // Dct
@@ -32,13 +34,38 @@ BENCHMARK(BM_Dct2d)->Arg(16)->Arg(64)->Arg(128)->Arg(256)->Unit(benchmark::kMicr
 
 // First term of a new shape: correlations of the whole dictionary and the best atom (the
 // dictionary's tables for this size come from the process-wide cache after the first iteration).
+// On one thread: its CPU time is the whole cost.
 static void BM_Mp1dFirstTerm(benchmark::State& st) {
   const int side = static_cast<int>(st.range(0));
   const Eigen::VectorXd f = random_shape(side, side);
+  const int threads = pp::mp_threads();
+  pp::set_mp_threads(1);
   for (auto _ : st) {
     pp::Mp1D mp(f);
     benchmark::DoNotOptimize(mp.match());
   }
+  pp::set_mp_threads(threads);
+}
+// The same with the blocks spread over range(1) threads: wall time (UseRealTime) is the latency;
+// the CPU time shown is the whole process's. Idle: 2 ms without work before each shape, so the
+// pool's threads have gone to sleep and must be woken (a planner service's first shape after a
+// pause); back to back they are still spinning.
+template <bool Idle>
+static void BM_Mp1dFirstTermThreads(benchmark::State& st) {
+  const int side = static_cast<int>(st.range(0));
+  const Eigen::VectorXd f = random_shape(side, side);
+  const int threads = pp::mp_threads();
+  pp::set_mp_threads(static_cast<int>(st.range(1)));
+  for (auto _ : st) {
+    if (Idle) {
+      st.PauseTiming();
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      st.ResumeTiming();
+    }
+    pp::Mp1D mp(f);
+    benchmark::DoNotOptimize(mp.match());
+  }
+  pp::set_mp_threads(threads);
 }
 // The same with the dictionary's tables built inside the timing (a process's first shape of
 // this size; FFTW's plans stay cached, like wisdom).
@@ -94,6 +121,18 @@ static void BM_MpNextTerm(benchmark::State& st) {
 }
 
 BENCHMARK(BM_Mp1dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_Mp1dFirstTermThreads, false)
+    ->Args({64, 2})
+    ->Args({128, 2})
+    ->UseRealTime()
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_Mp1dFirstTermThreads, true)
+    ->Args({64, 1})
+    ->Args({64, 2})
+    ->UseRealTime()
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Mp1dFirstTermCold)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Mp2dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)

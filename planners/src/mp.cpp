@@ -12,6 +12,7 @@
 #include <tuple>      // std::tuple
 
 #include "fftw_util.hpp"  // R2C, fftw_lock
+#include "fork_join.hpp"  // fork_join
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp, QuantRun
 
@@ -369,7 +370,6 @@ struct Mp1D::Impl {
     const BlockGeo* g = nullptr;
     std::vector<double> bestE;  // per frame: the largest energy of its bins
     std::vector<double> cmaxE;  // per chunk of kChunk frames: its best
-    std::vector<int> cmaxI;
     double maxE = -1;
     int maxI = 0;
   };
@@ -379,6 +379,7 @@ struct Mp1D::Impl {
   Eigen::VectorXd r;
   std::vector<double> rp;  // r, then its first L->pad samples again: windows never wrap in it
   std::vector<Block> blocks;
+  std::vector<size_t> order;  // blocks by decreasing cost (fork_join takes them in this order)
 
   void init(const Eigen::VectorXd& signal, const MpDictionary& dict) {
     N = static_cast<int>(signal.size());
@@ -390,8 +391,16 @@ struct Mp1D::Impl {
       const size_t nf = b.g->pos.size();
       b.bestE.assign(nf, 0.0);
       b.cmaxE.assign((nf + kChunk - 1) / kChunk, -1.0);
-      b.cmaxI.assign(b.cmaxE.size(), 0);
     }
+    // Cost ~ frames x Lf x (the fold's T runs + the FFT's log2 Lf + the energies).
+    std::vector<double> cost;
+    for (const auto& b : blocks) {
+      const auto& g = *b.g;
+      cost.push_back(double(g.pos.size()) * g.Lf * (g.T + std::log2(2.0 * g.Lf) + 2));
+      order.push_back(order.size());
+    }
+    std::stable_sort(order.begin(), order.end(),
+                     [&](size_t a, size_t c) { return cost[a] > cost[c]; });
     set(signal);
   }
   void set(const Eigen::VectorXd& signal) {
@@ -399,7 +408,9 @@ struct Mp1D::Impl {
     rp.resize(static_cast<size_t>(N + L->pad));
     for (int n = 0; n < N + L->pad; n += N)
       std::copy(r.data(), r.data() + std::min(N, N + L->pad - n), rp.data() + n);
-    for (auto& b : blocks) recompute(b);
+    // Blocks are independent: spread over the cores, the costliest first.
+    detail::fork_join(static_cast<int>(order.size()),
+                      [this](int k) { recompute(blocks[order[static_cast<size_t>(k)]]); });
   }
   void fill(const Block& b, int i, double* in) const;  // frame i's folded input (Lf samples)
   // All nb energies of frame i into e: from its FFT X, or (X null) by direct sums.
@@ -616,6 +627,7 @@ struct Scratch {
   Scratch(size_t n, size_t nb) : in(n), out(nb) {}
 };
 static Scratch& scratch(const Layout& L) {
+  pool();  // constructed before s, so destroyed after it: s's arrays go back to a live pool
   thread_local std::unique_ptr<Scratch> s;
   thread_local size_t cap_in = 0, cap_out = 0;
   size_t in = 0, out = 0;
@@ -734,24 +746,31 @@ int Mp1D::Impl::best_bin(const Block& b, int i) const {
   return bj;
 }
 
-// The chunk's largest energy (vectorized: max_of), then the first frame that has it.
 void Mp1D::Impl::chunk_max(Block& b, int c) {
   const int i0 = c * kChunk, i1 = std::min(static_cast<int>(b.bestE.size()), i0 + kChunk);
-  const double* e = b.bestE.data();
-  const double m = max_of(e + i0, i1 - i0);
-  int at = i0;
-  while (at < i1 - 1 && e[at] != m) ++at;
-  b.cmaxE[static_cast<size_t>(c)] = m;
-  b.cmaxI[static_cast<size_t>(c)] = at;
+  b.cmaxE[static_cast<size_t>(c)] = max_of(b.bestE.data() + i0, i1 - i0);
 }
 
+// The block's largest energy and its first frame: the first chunk that has it, then the first
+// frame of that chunk (only one chunk is scanned frame by frame).
 void Mp1D::Impl::block_max(Block& b) {
-  b.maxE = -1;
-  for (size_t c = 0; c < b.cmaxE.size(); ++c)
-    if (b.cmaxE[c] > b.maxE) {
-      b.maxE = b.cmaxE[c];
-      b.maxI = b.cmaxI[c];
-    }
+  const double* cm = b.cmaxE.data();
+  const int nc = static_cast<int>(b.cmaxE.size());
+  const double m = max_of(cm, nc);
+  int c = 0;
+  while (c < nc - 1 && cm[c] != m) ++c;
+  int i = c * kChunk;
+  const int i1 = std::min(static_cast<int>(b.bestE.size()), i + kChunk);
+  while (i < i1 - 1 && b.bestE[static_cast<size_t>(i)] != m) ++i;
+  b.maxE = m;
+  b.maxI = i;
+}
+
+void set_mp_threads(int n) {
+  detail::set_fork_join_threads(n);
+}
+int mp_threads() {
+  return detail::fork_join_threads();
 }
 
 Mp1D::Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict) : impl_(new Impl) {

@@ -39,6 +39,12 @@ struct MpMatch {
   double energy = 0.0;  // squared norm it removes from the residual
 };
 
+// Threads an engine uses to compute a residual's correlations from scratch (a new shape, reset):
+// its blocks are spread over them, the caller being one. Default: the cores, at most 4; 1 = all
+// on the caller. Process-wide.
+void set_mp_threads(int n);
+int mp_threads();
+
 class Mp1D {
  public:
   Mp1D(const Eigen::VectorXd& signal, const MpDictionary& dict = {});
