@@ -14,6 +14,7 @@
 
 #include <CLI/CLI.hpp>  // CLI::App
 
+#include "pinarray/planners/mp.hpp"       // set_mp_threads
 #include "pinarray/planners/plan_io.hpp"  // to_lcm, PlanService
 #include "pinarray/planners/planner.hpp"  // plan
 #include "pinarray/planners/report.hpp"   // report_json, report_table
@@ -80,8 +81,14 @@ int main(int argc, char** argv) {
   app.add_flag("--serve", serve, "service: plan every shape_request_t on PINARRAY_SHAPE");
   app.add_option("--max-requests", max_requests, "serve: stop after this many requests (0: never)");
   app.add_option("--serve-seconds", serve_seconds, "serve: stop after this long (0: never)");
+  int threads = pp::mp_threads();
+  app.add_option("--threads", threads,
+                 "threads for a shape's first matching-pursuit correlations (default: the cores, "
+                 "at most 4)")
+      ->check(CLI::Range(1, 64));
   CLI11_PARSE(app, argc, argv);
   o.pursuit = !no_pursuit;
+  pp::set_mp_threads(threads);
 
   if (serve) {
     lcm::LCM lcm(lcm_url);
