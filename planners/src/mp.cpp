@@ -466,27 +466,32 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
   const double* wp = G.wp.data();
   const double* dc = G.dc.data();
   const double* ds = G.ds.data();
+  constexpr int H = Lf / 2;
+  const int rem = G.Lw - (T - 1) * Lf;  // samples of the window's last run
   for (int i0 = 0; i0 < nf; i0 += 8) {
     v8d F[Lf];
     for (int k = 0; k < Lf; ++k) {
       const double* y = Y + static_cast<size_t>(k % hop) * Ml + i0 + k / hop;
       F[k] = wp[k] * ld8(y);
-      for (int t = 1; t < T; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
+      const int tn = k < rem ? T : T - 1;
+      for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
     }
+    // cos(2 pi j (Lf - k) / Lf) = cos(2 pi j k / Lf), sin(...) = -sin(...): the DFT over half the
+    // inputs, from P = F_k + F_{Lf-k} and M = F_k - F_{Lf-k}.
+    v8d P[H + 1], M[H > 0 ? H : 1];
+    for (int k = 0; k <= H; ++k) P[k] = (k == 0 || 2 * k == Lf) ? F[k] : F[k] + F[Lf - k];
+    for (int k = 1; k < H; ++k) M[k] = F[k] - F[Lf - k];
     v8d best = {};
     for (int j = 0; j < nb; ++j) {
       const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
                    C = G.C[static_cast<size_t>(j)];
       v8d u = {}, e;
+      for (int k = 0; k <= H; ++k) u += dc[j * Lf + k] * P[k];
       if ((2 * j) % Lf == 0) {  // carrier +-1: no sine part
-        for (int k = 0; k < Lf; ++k) u += dc[j * Lf + k] * F[k];
         e = A * u * u;
       } else {
         v8d v = {};
-        for (int k = 0; k < Lf; ++k) {
-          u += dc[j * Lf + k] * F[k];
-          v += ds[j * Lf + k] * F[k];
-        }
+        for (int k = 1; k < H; ++k) v += ds[j * Lf + k] * M[k];
         e = A * u * u + B * u * v + C * v * v;
       }
       best = e > best ? e : best;
@@ -566,7 +571,8 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) void Mp1D::Impl::fi
   for (int t = 1; t < T; ++t) {
     const double* __restrict x = rr + static_cast<size_t>(t) * Lf;
     const double* __restrict v = w + static_cast<size_t>(t) * Lf;
-    for (int k = 0; k < Lf; ++k) in[k] += x[k] * v[k];
+    const int n = t + 1 < T ? Lf : G.Lw - t * Lf;  // the last run ends with the window
+    for (int k = 0; k < n; ++k) in[k] += x[k] * v[k];
   }
 }
 
@@ -658,7 +664,6 @@ void Mp1D::Impl::frame_all(const Block& b, int i, double* e) const {
   frame_energies(b, i, sc.out.p, e);
 }
 
-// Every frame of an FFT block, kBatch at a time: fold, one batch FFT, energies.
 // The energies of a frame pair's bins from their joint FFT Z (z = a + i b):
 // A_j = (Z_j + conj Z_-j) / 2, B_j = (Z_j - conj Z_-j) / 2i, each then as frame_energies does.
 __attribute__((target_clones("default", "avx2", "avx512f"))) static void pair_energies(
@@ -676,6 +681,15 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) static void pair_en
   }
 }
 
+__attribute__((target_clones("default", "avx2", "avx512f"))) static void interleave(
+    const double* __restrict a, const double* __restrict b, double* __restrict z, int n) {
+  for (int m = 0; m < n; ++m) {
+    z[2 * m] = a[m];
+    z[2 * m + 1] = b[m];
+  }
+}
+
+// Every frame of an FFT block, kBatch at a time: fold, one batch FFT, energies.
 void Mp1D::Impl::batches(Block& b) {
   const BlockGeo& G = *b.g;
   const int nf = static_cast<int>(G.pos.size()), Lf = G.Lf, nb = G.nb;
@@ -714,9 +728,8 @@ void Mp1D::Impl::batches(Block& b) {
         fill(b, ib, fb.data());
       else
         std::fill(fb.begin(), fb.end(), 0.0);
-      cd* z = zin + static_cast<size_t>(k) * Lf;
-      for (int m = 0; m < Lf; ++m)
-        z[m] = cd(fa[static_cast<size_t>(m)], fb[static_cast<size_t>(m)]);
+      interleave(fa.data(), fb.data(), reinterpret_cast<double*>(zin + static_cast<size_t>(k) * Lf),
+                 Lf);
     }
     fftw_execute_dft(np == kPairs ? G.pairs : cached_c2c(Lf, np),
                      reinterpret_cast<fftw_complex*>(zin), reinterpret_cast<fftw_complex*>(zout));
