@@ -31,6 +31,7 @@ def cxx_bench(build, filt, min_time):
     for b in json.loads(out.stdout)["benchmarks"]:
         unit = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
         res[b["name"]] = b["cpu_time"] * unit
+        res[b["name"] + ":real"] = b["real_time"] * unit
     return res
 
 
@@ -118,7 +119,8 @@ def main():
     sizes = [4, 64, 128]
     for kind in ("mp", "mp2d"):
         for side in sizes:
-            nf = None if side > (64 if kind == "mp" else 16) else naive_first_term(kind, side)  # NumPy: minutes
+            # NumPy: 11 s per term for mp at 64x64, minutes at 128x128 (--quick: up to 16 modules)
+            nf = None if side > (4 if quick else 128 if kind == "mp" else 16) else naive_first_term(kind, side)
             first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
             nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
             pur = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, true>/{side}"]
@@ -130,6 +132,23 @@ def main():
             P(f"| {kind} | {side}x{side} | {atoms} | {fmt(first)} | {'-' if cold is None else fmt(cold)} | {fmt(nf)} | "
               f"{sp(first, nf)} | {fmt(nxt)} | {1/nxt:.0f} | {1/pur:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
             print(lines[-1], flush=True)
+    P("")
+    P("### mp: the first term's latency")
+    P("")
+    P("A new shape's correlation blocks are independent; `set_mp_threads(n)` (pinarray-plan `--threads`)")
+    P("spreads them over n threads, the caller being one (default: the cores, at most 4). One thread:")
+    P("CPU time. Two threads: wall time (the latency) and the process's CPU time. Back to back the")
+    P("pool's helper is still spinning from the previous shape; after 2 ms without work it sleeps and")
+    P("is woken (a service's first shape after a pause), and the caches have cooled.")
+    P("")
+    P("| array | 1 thread, back to back (CPU) | 2 threads, back to back: wall | (process CPU) | after 2 ms idle, 1 thread: wall | after 2 ms idle, 2 threads: wall |")
+    P("|---|---|---|---|---|---|")
+    us = lambda t: "-" if t is None else f"{t*1e6:.0f} us"  # noqa: E731
+    for side in (64, 128):
+        t2 = f"BM_Mp1dFirstTermThreads<false>/{side}/2/process_time/real_time"
+        i1 = cx.get(f"BM_Mp1dFirstTermThreads<true>/{side}/1/process_time/real_time:real")
+        i2 = cx.get(f"BM_Mp1dFirstTermThreads<true>/{side}/2/process_time/real_time:real")
+        P(f"| {side}x{side} | {us(cx[f'BM_Mp1dFirstTerm/{side}'])} | {us(cx.get(t2 + ':real'))} | {us(cx.get(t2))} | {us(i1)} | {us(i2)} |")
     P("")
     P("## Messages to reach 20 % and 5 % error (float64 / displayed)")
     P("")

@@ -241,6 +241,41 @@ TEST(Models, Mp1DLocalUpdatesEqualAFreshEngine) {
   }
 }
 
+// At the benchmark's size the engine's match is the dictionary's maximum, one scale at a time
+// (each block's own path: the small blocks' SIMD DFTs, the FFT blocks' frame pairs, the
+// cosines): every atom of the scale (its rules written out here: positions round(s / 2) apart,
+// frequencies j / Lf, Lf the power of two >= 2 s, or N / 2 where the envelope wraps) fitted one
+// by one by Mp1D::fit's direct sums, none of the engine's folds, DFTs or FFTs.
+TEST(Models, Mp1DMatchIsTheDictionaryMaximumAt4096Modules) {
+  std::mt19937 g(29);
+  const int N = 4096;
+  Eigen::VectorXd f(N);
+  for (int n = 0; n < N; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
+  std::vector<double> scales;
+  for (double s = 0.5; s <= 64.0; s *= 2) scales.push_back(s);
+  scales.push_back(pp::kInf);
+  for (double s : scales) {
+    pp::MpDictionary d;
+    d.cosines = !(s < pp::kInf);
+    d.min_scale = d.cosines ? 1e9 : s;  // the cosines alone: no enveloped scale
+    d.max_scale = d.cosines ? 1.0 : s;
+    const pp::Mp1D mp(f, d);
+    int Lf = 1;
+    if (!(pp::gauss_pi_radius(s) <= 0.5 * N))
+      Lf = s < pp::kInf ? N / 2 : N;
+    else
+      while (Lf < 2.0 * s) Lf *= 2;
+    const int hop = s < pp::kInf ? std::max(1, static_cast<int>(std::lround(0.5 * s))) : N;
+    double best = 0;
+    long atoms = 0;
+    for (int p = 0; p < N; p += hop)
+      for (int j = 0; j <= Lf / 2; ++j, ++atoms)
+        best = std::max(best, mp.fit(s, p, double(j) / Lf).energy);
+    EXPECT_EQ(atoms, mp.atoms()) << s;
+    EXPECT_NEAR(mp.match().energy, best, 1e-9 * best) << s;
+  }
+}
+
 TEST(Models, Mp2DLocalUpdatesEqualAFreshEngine) {
   std::mt19937 g(17);
   for (auto sz : {std::pair<int, int>{5, 7}, {16, 16}, {24, 40}}) {
