@@ -176,7 +176,7 @@ struct BlockGeo {
   std::vector<int> cls;         // per frame
   std::vector<double> A, B, C;  // class x nb
   std::vector<double> tc, ts;   // direct: nb x Lw taps w_m cos(2 pi j m / Lf), w_m sin(...)
-  // small: frames every hop modules (hop divides Lf and N, Lf <= 16) are evaluated many at a time
+  // small: frames every hop modules (hop divides Lf and N, Lf <= 32) are evaluated many at a time
   // (Mp1D::Impl::small); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where exactly 0).
   bool small = false;
   std::vector<double> dc, ds;
@@ -296,7 +296,7 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       if (wraps) add_class(n0, true);
       b.cls.push_back(wraps ? ncls++ : 0);
     }
-    b.small = !b.full && b.exact && b.regular && Lf <= 16 && Lf % b.hop == 0;
+    b.small = !b.full && b.exact && b.regular && Lf <= 32 && Lf % b.hop == 0;
     if (b.small)
       for (int j = 0; j < b.nb; ++j)
         for (int k = 0; k < Lf; ++k) {
@@ -518,17 +518,21 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) void small_any(cons
     case 8:
       small_kernel<8>(G, Y, Ml, bestE);
       break;
-    default:
+    case 16:
       small_kernel<16>(G, Y, Ml, bestE);
+      break;
+    default:
+      small_kernel<32>(G, Y, Ml, bestE);
       break;
   }
 }
 
 }  // namespace
 
-// A small-scale block (Lf <= 16, frames every hop modules, hop dividing Lf and N): many frames at
+// A small-scale block (Lf <= 32, frames every hop modules, hop dividing Lf and N): many frames at
 // a time (small_kernel); the per-frame path (a call, an FFTW execute and a short loop per frame)
-// cost several times as much at these sizes.
+// cost several times as much at these sizes. (At Lf = 32 the DFT by definition, 8 frames to a
+// register, still beats FFTW's frame pairs, 18 vs 26 us at 64x64; at 64 it takes twice theirs.)
 void Mp1D::Impl::small(Block& b) {
   const BlockGeo& G = *b.g;
   const int hop = G.hop, nf = static_cast<int>(G.pos.size()), h = G.h;
