@@ -128,7 +128,7 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
                                (uint8_t)m->f[PA_CFG_GEOMETRY_ROW],
                                (uint16_t)(m->f[PA_CFG_GEOMETRY_COLS_M1] + 1),
                                (uint16_t)(m->f[PA_CFG_GEOMETRY_ROWS_M1] + 1)) != 0) {
-        if (c->rejects < 255u) ++c->rejects;
+        if (c->rejects < 0xFFFFu) ++c->rejects;
         return 0;
       }
       c->level = (uint16_t)m->f[PA_CFG_GEOMETRY_LEVEL];
@@ -142,7 +142,7 @@ uint8_t pa_core_apply(pa_core* c, const pa_msg* m) {
       break;
     case PA_K_CFG_LIMITS:
       if (m->f[PA_CFG_LIMITS_MIN] > m->f[PA_CFG_LIMITS_MAX]) {
-        if (c->rejects < 255u) ++c->rejects;
+        if (c->rejects < 0xFFFFu) ++c->rejects;
         return 0;
       }
       c->lim_min = (uint16_t)m->f[PA_CFG_LIMITS_MIN];
@@ -184,7 +184,7 @@ static uint8_t
 pa_core_handle_msg(pa_core* c, const pa_frame* fr) {
   pa_msg m;
   if (pa_decode(fr, &m) != PA_OK) {
-    if (c->rejects < 255u) ++c->rejects;
+    if (c->rejects < 0xFFFFu) ++c->rejects;
     return 0;
   }
   return pa_core_apply(c, &m);

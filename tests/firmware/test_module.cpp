@@ -289,6 +289,29 @@ TEST(NanoControl, StatsFollowEachHeartbeatWithTheCountersOfTheNextTick) {
   }
 }
 
+// The reject count is 16 bits: STATS carries it whole, FEEDBACK's 8-bit field saturates.
+TEST(NanoControl, RejectsCountPast255InStatsAndSaturateInFeedback) {
+  Rig r;
+  for (int i = 0; i < 300; ++i) r.rx(control(99, 1));  // unknown opcode: one reject each
+  EXPECT_EQ(r.mod.core.rejects, 300);
+  r.rx(control(7));  // FEEDBACK once
+  r.run_ms(1100);
+  bool stats = false, feedback = false;
+  for (const auto& f : r.sent) {
+    const pa_msg m = decoded(f);
+    if (m.kind == PA_K_STATS) {
+      stats = true;
+      EXPECT_EQ(m.f[PA_STATS_REJECTS], 300);
+    }
+    if (m.kind == PA_K_FEEDBACK) {
+      feedback = true;
+      EXPECT_EQ(m.f[PA_FEEDBACK_REJECTS], 255);
+    }
+  }
+  EXPECT_TRUE(stats);
+  EXPECT_TRUE(feedback);
+}
+
 TEST(NanoControl, IdentifyAnswersUidAndGeometry) {
   Rig r;
   r.rx(geometry(1, 3, 2, 8, 4));

@@ -152,7 +152,7 @@ TEST(TermFast, CoreHandleShortcutEqualsDecodeAndApply) {
     uint8_t want = 0;
     if (pa_decode(&fr, &m) == PA_OK)
       want = pa_core_apply(&slow, &m);
-    else if (slow.rejects < 255u)
+    else if (slow.rejects < 0xFFFFu)
       ++slow.rejects;
     ASSERT_EQ(pa_core_handle(&fast, &fr), want) << i;
     ASSERT_EQ(fast.acc, slow.acc) << i;

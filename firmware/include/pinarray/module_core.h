@@ -44,7 +44,7 @@ typedef struct pa_core {
   uint16_t timeout_ms;  /* command timeout, 0 = none */
   uint16_t kp, ki, kd;  /* Q8.8 */
   uint16_t host_seq;    /* last host heartbeat sequence */
-  uint8_t rejects;      /* saturating count of frames that did not decode */
+  uint16_t rejects;     /* saturating count of frames that did not decode (0..65535) */
   uint8_t rx_overflows; /* set by the driver */
 } pa_core;
 

@@ -230,7 +230,7 @@ int pa_module_frame(pa_module* m, uint8_t which, pa_frame* fr) {
       msg.f[PA_FEEDBACK_TARGET] = m->snap.target;
       msg.f[PA_FEEDBACK_FLAGS] = flags_of(m);
       msg.f[PA_FEEDBACK_RX_OVERFLOWS] = m->core.rx_overflows;
-      msg.f[PA_FEEDBACK_REJECTS] = m->snap.rejects;
+      msg.f[PA_FEEDBACK_REJECTS] = m->snap.rejects > 255u ? 255 : m->snap.rejects; /* 8 bits */
       msg.f[PA_FEEDBACK_SEQ] = m->fb_seq++;
       break;
     case PA_TX_HEARTBEAT:
@@ -246,7 +246,7 @@ int pa_module_frame(pa_module* m, uint8_t which, pa_frame* fr) {
       msg.f[PA_STATS_REC] = m->rec;
       msg.f[PA_STATS_EFLG] = m->eflg;
       msg.f[PA_STATS_RX_OVERFLOWS] = m->rx_overflows;
-      msg.f[PA_STATS_REJECTS] = m->snap.rejects; /* pa_core counts 0..255 */
+      msg.f[PA_STATS_REJECTS] = m->snap.rejects;
       msg.f[PA_STATS_SEQ] = m->stats_seq++;
       break;
     case PA_TX_IDENT:

@@ -66,7 +66,7 @@ typedef struct pa_module_snap {
   uint16_t kp, ki, kd;
   uint16_t level, lim_min, lim_max;
   uint8_t col, row, cols_m1, rows_m1;
-  uint8_t rejects;
+  uint16_t rejects;
 } pa_module_snap;
 
 typedef struct pa_module {

@@ -289,8 +289,9 @@ int32_t h_acc(const harness* h) {
 uint8_t h_rx_overflows(const harness* h) {
   return h->avr->data[probe_ptr(h, 1)];
 }
-uint8_t h_rejects(const harness* h) {
-  return h->avr->data[probe_ptr(h, 2)];
+uint16_t h_rejects(const harness* h) {
+  const uint16_t a = probe_ptr(h, 2);
+  return (uint16_t)(h->avr->data[a] | h->avr->data[a + 1] << 8); /* little-endian uint16_t */
 }
 int32_t h_fw_enc(const harness* h) {
   return (int32_t)rd32(h, probe_ptr(h, 4));

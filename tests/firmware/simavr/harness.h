@@ -64,7 +64,7 @@ int h_send(harness* h, const pa_frame* f, double timeout_ms);
 /* Firmware state through pa_probe. */
 int32_t h_acc(const harness* h);
 uint8_t h_rx_overflows(const harness* h);
-uint8_t h_rejects(const harness* h);
+uint16_t h_rejects(const harness* h);
 int32_t h_fw_enc(const harness* h);
 /* Deepest fill of the firmware's receive ring (frames). */
 uint8_t h_rx_hwm(const harness* h);
