@@ -23,6 +23,9 @@ PKGS=(
   qemu-system-x86 busybox-static cpio kmod         # the vcan test VM (kernel with CONFIG_CAN)
   python3 python3-venv python3-dev                 # Python tools
 )
+if [ "$(dpkg --print-architecture)" = amd64 ]; then
+  PKGS+=(g++-aarch64-linux-gnu)  # test: the planners still compile for the Pi's aarch64
+fi
 
 missing=()
 for p in "${PKGS[@]}"; do

@@ -15,6 +15,7 @@
 #include "fork_join.hpp"  // fork_join
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp, QuantRun
+#include "simd.hpp"       // PA_CLONES
 
 namespace pinarray::planners {
 
@@ -502,9 +503,8 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
   }
 }
 
-__attribute__((target_clones("default", "avx2", "avx512f"))) void small_any(const BlockGeo& G,
-                                                                            const double* Y, int Ml,
-                                                                            double* bestE) {
+PA_CLONES("default", "avx2", "avx512f")
+void small_any(const BlockGeo& G, const double* Y, int Ml, double* bestE) {
   switch (G.Lf) {
     case 1:
       small_kernel<1>(G, Y, Ml, bestE);
@@ -557,8 +557,8 @@ void Mp1D::Impl::small(Block& b) {
 
 // Frame i's input: its window's samples folded from the frame's first sample (sample m to bin
 // m mod Lf), T contiguous runs of Lf.
-__attribute__((target_clones("default", "avx2", "avx512f"))) void Mp1D::Impl::fill(
-    const Block& b, int i, double* __restrict in) const {
+PA_CLONES("default", "avx2", "avx512f")
+void Mp1D::Impl::fill(const Block& b, int i, double* __restrict in) const {
   const BlockGeo& G = *b.g;
   const int Lf = G.Lf, T = G.T;
   const int n0 = G.n0[static_cast<size_t>(i)];
@@ -580,8 +580,8 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) void Mp1D::Impl::fi
   }
 }
 
-__attribute__((target_clones("default", "avx2", "avx512f"))) void Mp1D::Impl::frame_energies(
-    const Block& b, int i, const cd* Xc, double* __restrict e) const {
+PA_CLONES("default", "avx2", "avx512f")
+void Mp1D::Impl::frame_energies(const Block& b, int i, const cd* Xc, double* __restrict e) const {
   const BlockGeo& G = *b.g;
   const int Lf = G.Lf, nb = G.nb;
   const int n0 = G.n0[static_cast<size_t>(i)];
@@ -670,8 +670,9 @@ void Mp1D::Impl::frame_all(const Block& b, int i, double* e) const {
 
 // The energies of a frame pair's bins from their joint FFT Z (z = a + i b):
 // A_j = (Z_j + conj Z_-j) / 2, B_j = (Z_j - conj Z_-j) / 2i, each then as frame_energies does.
-__attribute__((target_clones("default", "avx2", "avx512f"))) static void pair_energies(
-    const BlockGeo& G, const cd* Zc, double* __restrict ea, double* __restrict eb) {
+PA_CLONES("default", "avx2", "avx512f")
+static void pair_energies(const BlockGeo& G, const cd* Zc, double* __restrict ea,
+                          double* __restrict eb) {
   const int Lf = G.Lf, nb = G.nb;
   const double* __restrict Z = reinterpret_cast<const double*>(Zc);
   const double* __restrict A = G.A.data(), * __restrict B = G.B.data(), * __restrict C = G.C.data();
@@ -685,8 +686,9 @@ __attribute__((target_clones("default", "avx2", "avx512f"))) static void pair_en
   }
 }
 
-__attribute__((target_clones("default", "avx2", "avx512f"))) static void interleave(
-    const double* __restrict a, const double* __restrict b, double* __restrict z, int n) {
+PA_CLONES("default", "avx2", "avx512f")
+static void interleave(const double* __restrict a, const double* __restrict b, double* __restrict z,
+                       int n) {
   for (int m = 0; m < n; ++m) {
     z[2 * m] = a[m];
     z[2 * m + 1] = b[m];
