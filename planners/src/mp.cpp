@@ -58,9 +58,9 @@ static inline double pair_energy(double qu, double qv, double S0, cd Z) {
 namespace {
 
 // FFTW plans shared by every engine of the process (plans are immutable and their new-array
-// execution is thread safe; only planning needs the lock). Batch plans run over a block's frame
-// buffer, whose alignment is fftw_malloc's like the buffers they were planned on; single-frame
-// plans are unaligned (frames sit at any offset of that buffer).
+// execution is thread safe; only planning needs the lock). Every plan runs on the start of an
+// fftw_malloc'd buffer (a thread's scratch), aligned like the buffers it was planned on, so all
+// may use FFTW's SIMD codelets (an unaligned plan took 3x as long for the 4,096 cosines).
 fftw_plan cached_r2c(int Lf, int howmany) {
   static std::map<std::pair<int, int>, fftw_plan> plans;
   std::lock_guard<std::mutex> g(detail::fftw_lock());
@@ -69,8 +69,8 @@ fftw_plan cached_r2c(int Lf, int howmany) {
     const int nb = Lf / 2 + 1;
     double* in = fftw_alloc_real(static_cast<size_t>(Lf) * howmany);
     fftw_complex* out = fftw_alloc_complex(static_cast<size_t>(nb) * howmany);
-    const unsigned flags = FFTW_ESTIMATE | (howmany == 1 ? FFTW_UNALIGNED : 0u);
-    p = fftw_plan_many_dft_r2c(1, &Lf, howmany, in, nullptr, 1, Lf, out, nullptr, 1, nb, flags);
+    p = fftw_plan_many_dft_r2c(1, &Lf, howmany, in, nullptr, 1, Lf, out, nullptr, 1, nb,
+                               FFTW_ESTIMATE);
     fftw_free(in);
     fftw_free(out);
   }
