@@ -565,6 +565,12 @@ void Mp1D::Impl::fill(const Block& b, int i, double* __restrict in) const {
   const double* __restrict w = G.wp.data();
   const double* __restrict rr = rp.data() + n0;  // windows never wrap in rp
   thread_local std::vector<double> rot;
+  if (!(G.s < kInf)) {
+    // The cosines: one frame, a window of ones, Lf = N. Folded from module 0 instead of n0: the
+    // bins only turn, and the energies do not change.
+    std::copy(r.data(), r.data() + N, in);
+    return;
+  }
   if (G.full) {  // the whole raster from n0, wrapping once
     rot.resize(static_cast<size_t>(N));
     std::copy(r.data() + n0, r.data() + N, rot.data());
