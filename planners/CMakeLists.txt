@@ -8,7 +8,7 @@ find_package(CLI11 CONFIG REQUIRED)
 add_library(pinarray_planners STATIC
   src/shapes.cpp src/predict.cpp src/quantize.cpp src/sequential.cpp src/dct.cpp src/gabor.cpp
   src/mp.cpp src/mp2d.cpp src/omp.cpp src/rbf.cpp src/wave.cpp src/planner.cpp src/report.cpp
-  src/plan_io.cpp)
+  src/plan_io.cpp src/fork_join.cpp)
 target_include_directories(pinarray_planners PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(pinarray_planners PUBLIC pinarray::core Eigen3::Eigen pinarray_lcmtypes
@@ -35,5 +35,8 @@ target_link_libraries(bench_planners PRIVATE pinarray_planners benchmark::benchm
 target_compile_options(bench_planners PRIVATE ${PINARRAY_WARNINGS})
 
 # The matching pursuit's inner loops (window fills, filter banks, quadratic forms) are written to
-# be vectorized; -O2's cheap cost model leaves them scalar.
-set_source_files_properties(src/mp.cpp src/mp2d.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+# be vectorized; -O2's cheap cost model leaves them scalar. -Wno-psabi: mp.cpp's 4-lane vector
+# helpers are always inlined (into each target_clones clone), so the AVX argument ABI GCC warns
+# about is never used across a call.
+set_source_files_properties(src/mp.cpp PROPERTIES COMPILE_OPTIONS "-O3;-Wno-psabi")
+set_source_files_properties(src/mp2d.cpp PROPERTIES COMPILE_OPTIONS "-O3")

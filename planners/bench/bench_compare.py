@@ -30,10 +30,13 @@ def cxx_bench(build, filt, min_time):
     res = {}
     for b in json.loads(out.stdout)["benchmarks"]:
         unit = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
-        # mp2d's benchmarks measure the process's CPU time (a helper thread): "NAME/process_time".
-        name = b["name"].removesuffix("/process_time")
-        res[name] = b["cpu_time"] * unit
-        res[name + ":wall"] = b["real_time"] * unit
+        res[b["name"]] = b["cpu_time"] * unit
+        res[b["name"] + ":real"] = b["real_time"] * unit
+        # mp2d's benchmarks measure the process's CPU time (fork_join): "NAME/process_time".
+        if b["name"].endswith("/process_time"):
+            short = b["name"].removesuffix("/process_time")
+            res[short] = b["cpu_time"] * unit
+            res[short + ":wall"] = b["real_time"] * unit
     return res
 
 
@@ -121,8 +124,9 @@ def main():
     sizes = [4, 64, 128]
     for kind in ("mp", "mp2d"):
         for side in sizes:
-            # mp at 128x128: minutes of NumPy; mp2d's lean dictionary runs at every size (~20 s).
-            nf = None if (kind == "mp" and side > 64) else naive_first_term(kind, side)
+            # NumPy: 11 s per term for mp at 64x64, minutes at 128x128; mp2d's lean dictionary ~15 s
+            # at 128x128 (--quick: up to 4 modules a side)
+            nf = None if side > (4 if quick else 128) else naive_first_term(kind, side)
             first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
             nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
             pur = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, true>/{side}"]
@@ -135,9 +139,9 @@ def main():
               f"{sp(first, nf)} | {fmt(nxt)} | {1/nxt:.0f} | {1/pur:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
             print(lines[-1], flush=True)
     P("")
-    P("mp2d shares the blocks of a full recomputation (a new shape, Mp2D::reset) with")
-    P("one helper thread: its CPU times above are the whole process's (both threads, the helper's")
-    P("polling included). Wall-clock times of the same runs:")
+    P("mp2d spreads the blocks of a full recomputation (a new shape, Mp2D::reset) over the same pool")
+    P("(`set_mp_threads`, default: the cores, at most 4): its CPU times above are the whole process's")
+    P("(every thread, the pool's spinning included). Wall-clock times of the same runs:")
     P("")
     P("| array | first term (wall) | next term (wall) | terms/s (wall) | with pursuit: terms/s (wall) |")
     P("|---|---|---|---|---|")
@@ -146,6 +150,23 @@ def main():
         nw = cx[f"BM_MpNextTerm<true, false>/{side}:wall"]
         pw = cx[f"BM_MpNextTerm<true, true>/{side}:wall"]
         P(f"| {side}x{side} | {fw*1e6:.0f} us | {nw*1e6:.0f} us | {1/nw:.0f} | {1/pw:.0f} |")
+    P("")
+    P("### mp: the first term's latency")
+    P("")
+    P("A new shape's correlation blocks are independent; `set_mp_threads(n)` (pinarray-plan `--threads`)")
+    P("spreads them over n threads, the caller being one (default: the cores, at most 4). One thread:")
+    P("CPU time. Two threads: wall time (the latency) and the process's CPU time. Back to back the")
+    P("pool's helper is still spinning from the previous shape; after 2 ms without work it sleeps and")
+    P("is woken (a service's first shape after a pause), and the caches have cooled.")
+    P("")
+    P("| array | 1 thread, back to back (CPU) | 2 threads, back to back: wall | (process CPU) | after 2 ms idle, 1 thread: wall | after 2 ms idle, 2 threads: wall |")
+    P("|---|---|---|---|---|---|")
+    us = lambda t: "-" if t is None else f"{t*1e6:.0f} us"  # noqa: E731
+    for side in (64, 128):
+        t2 = f"BM_Mp1dFirstTermThreads<false>/{side}/2/process_time/real_time"
+        i1 = cx.get(f"BM_Mp1dFirstTermThreads<true>/{side}/1/process_time/real_time:real")
+        i2 = cx.get(f"BM_Mp1dFirstTermThreads<true>/{side}/2/process_time/real_time:real")
+        P(f"| {side}x{side} | {us(cx[f'BM_Mp1dFirstTerm/{side}'])} | {us(cx.get(t2 + ':real'))} | {us(cx.get(t2))} | {us(i1)} | {us(i2)} |")
     P("")
     P("## Messages to reach 20 % and 5 % error (float64 / displayed)")
     P("")

@@ -16,36 +16,27 @@
 // bins even for a 3-module window) had ~32 atoms per module and scale, 780,352 at 64x64, far more
 // redundant than the 1-D one (~2); this one has 54,336 there. The 4x4 and 16x16 message counts
 // stay within a few messages (docs/bench/planners.md), the peak still reaches 0 in 2 messages.
-#include <algorithm>           // std::clamp, std::fill, std::max, std::min, std::stable_sort
-#include <atomic>              // std::atomic
-#include <chrono>              // std::chrono::steady_clock
-#include <cmath>               // std::exp2, std::ceil, std::lround
-#include <complex>             // std::complex
-#include <condition_variable>  // std::condition_variable
-#include <cstring>             // std::memset
-#include <functional>          // std::function
-#include <map>                 // std::map
-#include <memory>              // std::shared_ptr, std::unique_ptr
-#include <mutex>               // std::mutex, std::lock_guard
-#include <thread>              // std::thread, std::this_thread::yield
-#include <tuple>               // std::tuple
+#include <algorithm>  // std::clamp, std::fill, std::max, std::min, std::stable_sort
+#include <cmath>      // std::exp2, std::ceil, std::lround
+#include <complex>    // std::complex
+#include <cstring>    // std::memset
+#include <map>        // std::map
+#include <memory>     // std::shared_ptr, std::unique_ptr
+#include <mutex>      // std::mutex, std::lock_guard
+#include <tuple>      // std::tuple
 
-#include <fftw3.h>   // fftw_plan_guru_dft(_r2c), fftw_execute_dft(_r2c)
-#include <unistd.h>  // getpid
+#include <fftw3.h>  // fftw_plan_guru_dft(_r2c), fftw_execute_dft(_r2c)
 
 #include "fftw_util.hpp"  // fftw_lock
+#include "fork_join.hpp"  // fork_join
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp2d, QuantRun
+#include "simd.hpp"       // PA_CLONES
 #include "pinarray/planners/mp.hpp"
 
-// Hot loops: AVX2 where the CPU has it, the baseline elsewhere (GCC function multiversioning; no
-// FMA, it would change the rounding). Sanitizers instrument the ifunc resolvers, which run before
-// their runtime starts: plain functions there.
-#if defined(__SANITIZE_THREAD__) || defined(__SANITIZE_ADDRESS__)
-#define PA_MP2D_HOT
-#else
-#define PA_MP2D_HOT __attribute__((target_clones("default", "avx2")))
-#endif
+// Hot loops: AVX2 where the CPU has it, the baseline elsewhere (simd.hpp: x86-64 only, not under
+// sanitizers; no FMA).
+#define PA_MP2D_HOT PA_CLONES("default", "avx2")
 
 namespace pinarray::planners {
 
@@ -308,62 +299,6 @@ std::shared_ptr<const Layout> layout_for(int rows, int cols, const MpDictionary&
   std::lock_guard<std::mutex> g(mu);
   return cache.emplace(k, L).first->second;
 }
-
-// One helper thread shared by all engines: post() hands it a job if it is idle (else the caller
-// does all the work itself), wait() returns when the job is done. After a job it polls for the
-// next one for ~50 us (a new shape's first term follows the previous plan's), then sleeps.
-class Helper {
- public:
-  static Helper& get() {
-    static Helper* h = new Helper;  // never destroyed: its thread is detached and waits forever
-    return *h;
-  }
-  bool post(std::function<void()> f) {
-    {
-      std::lock_guard<std::mutex> g(mu_);
-      if (busy_ || getpid() != pid_) return false;  // a forked child has no helper thread
-      busy_ = true;
-      job_ = std::move(f);
-      done_.store(false);
-      pending_.store(true);
-    }
-    cv_.notify_one();
-    return true;
-  }
-  void wait() {
-    while (!done_.load(std::memory_order_acquire)) std::this_thread::yield();
-    std::lock_guard<std::mutex> g(mu_);
-    busy_ = false;
-  }
-
- private:
-  Helper() : pid_(getpid()) {
-    std::thread([this] { loop(); }).detach();
-  }
-  void loop() {
-    for (;;) {
-      const auto t0 = std::chrono::steady_clock::now();
-      while (!pending_.load(std::memory_order_acquire) &&
-             std::chrono::steady_clock::now() - t0 < std::chrono::microseconds(50))
-        std::this_thread::yield();
-      std::function<void()> f;
-      {
-        std::unique_lock<std::mutex> l(mu_);
-        cv_.wait(l, [this] { return pending_.load(); });
-        pending_.store(false);
-        f = std::move(job_);
-      }
-      f();
-      done_.store(true, std::memory_order_release);
-    }
-  }
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::function<void()> job_;
-  bool busy_ = false;
-  const pid_t pid_;
-  std::atomic<bool> pending_{false}, done_{true};
-};
 
 // dst[i] = w src[i]
 PA_MP2D_HOT void scale(double* __restrict dst, const double* __restrict src, double w, int n) {
@@ -658,33 +593,29 @@ struct Mp2D::Impl {
       }
   }
 
-  // Full recomputation: the blocks are independent; on arrays of 1,024 modules or more the
-  // helper thread takes blocks too (largest first, whoever is free takes the next).
+  // Full recomputation: the blocks are independent; from 1,024 modules on they are spread over
+  // fork_join's threads (below, the handoff costs more than the blocks: 4x4 takes 2 us).
   void all() {
     transpose_all();
     update(0, 0, cols, rows, rows * cols >= 1024);
   }
 
-  // The x and y steps of every block for a change over [x0, x1) x [y0, y1); with `share`, the
-  // helper thread takes blocks too if it is idle (largest first, whoever is free takes the next).
+  // The x and y steps of every block for a change over [x0, x1) x [y0, y1); with `share` the
+  // blocks are spread over fork_join's threads (set_mp_threads), the costliest first.
   void update(int x0, int y0, int x1, int y1, bool share) {
-    std::atomic<int> next{0};
-    auto work = [this, &next, x0, y0, x1, y1] {
-      for (int k; (k = next.fetch_add(1)) < static_cast<int>(st.size());) {
-        const size_t bi = lay->order[static_cast<size_t>(k)];
-        const BlockLayout& b = lay->blocks[bi];
-        const auto tx = b.ax.touched(x0, x1 - x0);
-        const auto ty = b.ay.touched(y0, y1 - y0);
-        x_step(bi, tx.first, tx.second, y0, y1);
-        y_step(bi, tx.first, tx.second, ty.first, ty.second);
-      }
+    auto task = [this, x0, y0, x1, y1](int k) {
+      const size_t bi = lay->order[static_cast<size_t>(k)];
+      const BlockLayout& b = lay->blocks[bi];
+      const auto tx = b.ax.touched(x0, x1 - x0);
+      const auto ty = b.ay.touched(y0, y1 - y0);
+      x_step(bi, tx.first, tx.second, y0, y1);
+      y_step(bi, tx.first, tx.second, ty.first, ty.second);
     };
-    if (share && st.size() > 1 && Helper::get().post(work)) {
-      work();
-      Helper::get().wait();
-    } else {
-      work();
-    }
+    const int n = static_cast<int>(st.size());
+    if (share)
+      detail::fork_join(n, task);
+    else
+      for (int k = 0; k < n; ++k) task(k);
   }
 };
 
@@ -855,8 +786,8 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
     }
   // Only the changed rows' x transforms at the positions whose window overlaps the rectangle,
   // then those columns' y transforms at the window rows that overlap it. (Sharing the blocks of
-  // an atom as wide as the array with the helper thread as well: 64x64 next term 106 -> 104 us
-  // wall but 106 -> 147 us CPU, the handoffs and the helper's polling; not done.)
+  // an atom as wide as the array over the threads as well: 64x64 next term 106 -> 104 us wall
+  // but 106 -> 147 us CPU, the handoffs and the helper's polling; not done.)
   I.update(x0, y0, x1, y1, false);
 }
 
