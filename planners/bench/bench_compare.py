@@ -32,6 +32,11 @@ def cxx_bench(build, filt, min_time):
         unit = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
         res[b["name"]] = b["cpu_time"] * unit
         res[b["name"] + ":real"] = b["real_time"] * unit
+        # mp2d's benchmarks measure the process's CPU time (fork_join): "NAME/process_time".
+        if b["name"].endswith("/process_time"):
+            short = b["name"].removesuffix("/process_time")
+            res[short] = b["cpu_time"] * unit
+            res[short + ":wall"] = b["real_time"] * unit
     return res
 
 
@@ -119,8 +124,9 @@ def main():
     sizes = [4, 64, 128]
     for kind in ("mp", "mp2d"):
         for side in sizes:
-            # NumPy: 11 s per term for mp at 64x64, minutes at 128x128 (--quick: up to 16 modules)
-            nf = None if side > (4 if quick else 128 if kind == "mp" else 16) else naive_first_term(kind, side)
+            # NumPy: 11 s per term for mp at 64x64, minutes at 128x128; mp2d's lean dictionary ~15 s
+            # at 128x128 (--quick: up to 4 modules a side)
+            nf = None if side > (4 if quick else 128) else naive_first_term(kind, side)
             first = cx[f"BM_{'Mp1d' if kind == 'mp' else 'Mp2d'}FirstTerm/{side}"]
             nxt = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, false>/{side}"]
             pur = cx[f"BM_MpNextTerm<{'false' if kind == 'mp' else 'true'}, true>/{side}"]
@@ -132,6 +138,18 @@ def main():
             P(f"| {kind} | {side}x{side} | {atoms} | {fmt(first)} | {'-' if cold is None else fmt(cold)} | {fmt(nf)} | "
               f"{sp(first, nf)} | {fmt(nxt)} | {1/nxt:.0f} | {1/pur:.0f} | {fmt(nf)} | {sp(nxt, nf)} |")
             print(lines[-1], flush=True)
+    P("")
+    P("mp2d spreads the blocks of a full recomputation (a new shape, Mp2D::reset) over the same pool")
+    P("(`set_mp_threads`, default: the cores, at most 4): its CPU times above are the whole process's")
+    P("(every thread, the pool's spinning included). Wall-clock times of the same runs:")
+    P("")
+    P("| array | first term (wall) | next term (wall) | terms/s (wall) | with pursuit: terms/s (wall) |")
+    P("|---|---|---|---|---|")
+    for side in sizes:
+        fw = cx[f"BM_Mp2dFirstTerm/{side}:wall"]
+        nw = cx[f"BM_MpNextTerm<true, false>/{side}:wall"]
+        pw = cx[f"BM_MpNextTerm<true, true>/{side}:wall"]
+        P(f"| {side}x{side} | {fw*1e6:.0f} us | {nw*1e6:.0f} us | {1/nw:.0f} | {1/pw:.0f} |")
     P("")
     P("### mp: the first term's latency")
     P("")

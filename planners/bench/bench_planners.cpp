@@ -134,7 +134,13 @@ BENCHMARK_TEMPLATE(BM_Mp1dFirstTermThreads, true)
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Mp1dFirstTermCold)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_Mp2dFirstTerm)->Arg(4)->Arg(64)->Arg(128)->Unit(benchmark::kMicrosecond);
+// mp2d's full recomputation spreads its blocks over fork_join's threads: CPU time of the process.
+BENCHMARK(BM_Mp2dFirstTerm)
+    ->Arg(4)
+    ->Arg(64)
+    ->Arg(128)
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)
     ->Arg(4)
     ->Arg(64)
@@ -149,11 +155,13 @@ BENCHMARK_TEMPLATE(BM_MpNextTerm, true, false)
     ->Arg(4)
     ->Arg(64)
     ->Arg(128)
+    ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, true, true)
     ->Arg(4)
     ->Arg(64)
     ->Arg(128)
+    ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 
 // A whole quantized plan (both runs, every frame checked, pa_eval at every touched module).
