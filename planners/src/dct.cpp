@@ -9,16 +9,10 @@
 
 #include <fftw3.h>  // fftw_plan_r2r_1d, FFTW_REDFT10, fftw_plan_dft_r2c_2d
 
-#include "internal.hpp"  // plan_dct, QuantRun
+#include "fftw_util.hpp"  // fftw_lock (the one lock of FFTW's planner in the process)
+#include "internal.hpp"   // plan_dct, QuantRun
 
 namespace pinarray::planners {
-
-namespace {
-std::mutex& fftw_planner_mutex() {  // FFTW's planner is not thread safe; execution is
-  static std::mutex m;
-  return m;
-}
-}  // namespace
 
 // The 1-D transform is FFTW's REDFT10. The 2-D one goes through a real 2-D FFT (Makhoul 1980):
 // FFTW's 2-D REDFT10 is ~3.5x slower than its 2-D r2c on this machine, and the reordering plus
@@ -55,7 +49,7 @@ static std::vector<int> makhoul_order(int N) {
 }
 
 Dct::Dct(int rows, int cols, bool two_d, bool measure) : impl_(new Impl) {
-  std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+  std::lock_guard<std::mutex> lock(detail::fftw_lock());  // FFTW's planner: one at a time
   Impl& I = *impl_;
   I.rows = rows;
   I.cols = cols;
@@ -77,7 +71,7 @@ Dct::Dct(int rows, int cols, bool two_d, bool measure) : impl_(new Impl) {
 }
 
 Dct::~Dct() {
-  std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+  std::lock_guard<std::mutex> lock(detail::fftw_lock());  // FFTW's planner: one at a time
   fftw_destroy_plan(impl_->plan);
   fftw_free(impl_->in);
   if (impl_->out) fftw_free(impl_->out);
