@@ -362,6 +362,28 @@ void gather_real(double* __restrict dst, const double* __restrict src, int strid
   }
 }
 
+// Maxima only (the bulk of a recomputation: which bin won is needed for one window, the chosen
+// one, and Mp2D::match gets it by y_step<true> on that window alone).
+PA_MP2D_HOT void energies_max(const double* __restrict z, const double* __restrict qa,
+                              const double* __restrict qb, const double* __restrict qc, int n,
+                              double* __restrict emax) {
+  for (int i = 0; i < n; ++i) {
+    const double qu = z[2 * i], qv = -z[2 * i + 1];
+    const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
+    emax[i] = e > emax[i] ? e : emax[i];
+  }
+}
+PA_MP2D_HOT void energies_re_max(const double* __restrict z, const double* __restrict qa, int n,
+                                 double* __restrict emax) {
+  for (int i = 0; i < n; ++i) {
+    const double e = qa[i] * z[i] * z[i];
+    emax[i] = e > emax[i] ? e : emax[i];
+  }
+}
+PA_MP2D_HOT void max_into(const double* __restrict e, int n, double* __restrict m) {
+  for (int t = 0; t < n; ++t) m[t] = e[t] > m[t] ? e[t] : m[t];
+}
+
 // Energy of every atom of one y bin over n columns; the running maximum over y bins per column.
 PA_MP2D_HOT void energies(const double* __restrict z, const double* __restrict qa,
                           const double* __restrict qb, const double* __restrict qc, int n,
@@ -486,6 +508,8 @@ struct Mp2D::Impl {
   }
 
   // y transforms and energies of windows [ya, yb) x [ia, ib) (window indices), from A.
+  // Track: also which bin is each window's best (bestJ); without, only bestE.
+  template <bool Track = false>
   void y_step(size_t bi, int ia, int ib, int ya, int yb) {
     const BlockLayout& b = lay->blocks[bi];
     const Axis &ax = b.ax, &ay = b.ay;
@@ -546,7 +570,7 @@ struct Mp2D::Impl {
       for (int iy = i0; iy < i1; ++iy) {
         const size_t cy = static_cast<size_t>(ay.cls[static_cast<size_t>(iy)]);
         std::fill(emax.begin(), emax.end(), 0.0);
-        std::fill(jbest.begin(), jbest.end(), 0.0);
+        if (Track) std::fill(jbest.begin(), jbest.end(), 0.0);
         for (int jy = 0; jy < Lf; ++jy) {
           const size_t f = static_cast<size_t>(jy) * static_cast<size_t>(count) +
                            static_cast<size_t>((iy - i0) * nsel);
@@ -555,7 +579,12 @@ struct Mp2D::Impl {
           for (int k = 0; k < runs; ++k) {
             const size_t qk = q + static_cast<size_t>(k * npx + ia);
             const size_t fk = f + static_cast<size_t>(k * run_len);
-            if (b.real)
+            if (!Track && b.real)
+              energies_re_max(F + fk, b.qa.data() + qk, run_len, emax.data() + k * run_len);
+            else if (!Track)
+              energies_max(F + 2 * fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk,
+                           run_len, emax.data() + k * run_len);
+            else if (b.real)
               energies_re(F + fk, b.qa.data() + qk, run_len, jy, emax.data() + k * run_len,
                           jbest.data() + k * run_len);
             else
@@ -565,14 +594,18 @@ struct Mp2D::Impl {
         }
         // Best over kx per window (an exact tie keeps the lower kx).
         std::fill(wbest.begin(), wbest.end(), 0.0);
-        std::fill(wj.begin(), wj.end(), 0.0);
-        for (int jx = 0; jx < b.ncx; ++jx)
-          best_of(emax.data() + jx * w, jbest.data() + jx * w, b.ncx, jx, w, wbest.data(),
-                  wj.data());
+        if (Track) {
+          std::fill(wj.begin(), wj.end(), 0.0);
+          for (int jx = 0; jx < b.ncx; ++jx)
+            best_of(emax.data() + jx * w, jbest.data() + jx * w, b.ncx, jx, w, wbest.data(),
+                    wj.data());
+        } else {
+          for (int jx = 0; jx < b.ncx; ++jx) max_into(emax.data() + jx * w, w, wbest.data());
+        }
         for (int t = 0; t < w; ++t) {
           const size_t wi = static_cast<size_t>(iy * npx + ia + t);
           s.bestE[wi] = wbest[static_cast<size_t>(t)];
-          s.bestJ[wi] = static_cast<int>(wj[static_cast<size_t>(t)]);
+          if (Track) s.bestJ[wi] = static_cast<int>(wj[static_cast<size_t>(t)]);
         }
       }
     }
@@ -690,7 +723,7 @@ Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const 
 }
 
 Mp2DMatch Mp2D::match() const {
-  const auto& I = *impl_;
+  auto& I = *impl_;  // the chosen window's best bin is worked out here (y_step<true>)
   size_t bb = I.st.size();
   for (size_t bi = 0; bi < I.st.size(); ++bi)
     if (bb == I.st.size() || I.st[bi].maxE > I.st[bb].maxE) bb = bi;
@@ -698,6 +731,9 @@ Mp2DMatch Mp2D::match() const {
   const BlockLayout& b = I.lay->blocks[bb];
   const int wi = I.st[bb].maxI;
   const int ix = wi % b.ax.npos, iy = wi / b.ax.npos;
+  // The recomputation keeps only each window's largest energy: which bin it was, for this window
+  // alone (the same transforms and energies, with the bins tracked).
+  I.y_step<true>(bb, ix, ix + 1, iy, iy + 1);
   const int bj = I.st[bb].bestJ[static_cast<size_t>(wi)];
   const int jx = bj % b.ncx, jy = bj / b.ncx;
   double ky = double(jy) / b.ay.Lf;
