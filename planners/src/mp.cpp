@@ -11,7 +11,9 @@
 #include <mutex>      // std::lock_guard
 #include <tuple>      // std::tuple
 
-#include "fftw_util.hpp"  // R2C, fftw_lock
+#include <fftw3.h>  // fftw_plan_many_dft(_r2c), fftw_execute_dft(_r2c), fftw_malloc
+
+#include "fftw_util.hpp"  // fftw_lock
 #include "fork_join.hpp"  // fork_join
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp, QuantRun
@@ -26,34 +28,9 @@ std::mutex& fftw_lock() {
   return m;
 }
 
-R2C::R2C(int nx_, int ny_) : nx(nx_), ny(ny_) {
-  std::lock_guard<std::mutex> g(fftw_lock());
-  in = fftw_alloc_real(static_cast<size_t>(nx * ny));
-  out = reinterpret_cast<std::complex<double>*>(
-      fftw_alloc_complex(static_cast<size_t>(ny * (nx / 2 + 1))));
-  plan = ny == 1 ? fftw_plan_dft_r2c_1d(nx, in, reinterpret_cast<fftw_complex*>(out), FFTW_ESTIMATE)
-                 : fftw_plan_dft_r2c_2d(ny, nx, in, reinterpret_cast<fftw_complex*>(out),
-                                        FFTW_ESTIMATE);
-}
-
-R2C::~R2C() {
-  std::lock_guard<std::mutex> g(fftw_lock());
-  fftw_destroy_plan(plan);
-  fftw_free(in);
-  fftw_free(out);
-}
-
 }  // namespace detail
 
 using cd = std::complex<double>;
-
-// Energy removed by the best atom of span{u, v} (u = e cos, v = e sin) from correlations and Gram.
-static inline double pair_energy(double qu, double qv, double S0, cd Z) {
-  const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
-  const double det = uu * vv - uv * uv;
-  if (det > 1e-12 * S0 * S0) return (vv * qu * qu - 2.0 * uv * qu * qv + uu * qv * qv) / det;
-  return uu >= vv ? (uu > 0 ? qu * qu / uu : 0.0) : qv * qv / vv;
-}
 
 namespace {
 
@@ -181,7 +158,7 @@ struct BlockGeo {
   // (Mp1D::Impl::small); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where exactly 0).
   bool small = false;
   std::vector<double> dc, ds;
-  fftw_plan batch = nullptr, one = nullptr, pairs = nullptr;
+  fftw_plan one = nullptr, pairs = nullptr;
 };
 
 struct Layout {
@@ -314,7 +291,6 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
           b.tc.push_back(w * std::cos(ang));
           b.ts.push_back((2 * j) % Lf == 0 ? 0.0 : w * std::sin(ang));
         }
-    b.batch = cached_r2c(Lf, kBatch);
     b.pairs = cached_c2c(Lf, kBatch / 2);
     b.one = cached_r2c(Lf, 1);
     L->blocks.push_back(std::move(b));
@@ -709,19 +685,7 @@ void Mp1D::Impl::batches(Block& b) {
   thread_local std::vector<double> e, fa, fb;
   e.resize(static_cast<size_t>(2 * nb));
   if (nf == 1) {  // one frame (the cosines): one real FFT
-    for (int i0 = 0; i0 < nf; i0 += kBatch) {
-      const int n = std::min(kBatch, nf - i0);
-      for (int k = 0; k < n; ++k) fill(b, i0 + k, sc.in.p + static_cast<size_t>(k) * Lf);
-      fftw_execute_dft_r2c(n == kBatch ? G.batch : cached_r2c(Lf, n), sc.in.p,
-                           reinterpret_cast<fftw_complex*>(sc.out.p));
-      for (int k = 0; k < n; ++k) {
-        const int i = i0 + k;
-        frame_energies(
-            b, i, G.cls[static_cast<size_t>(i)] ? nullptr : sc.out.p + static_cast<size_t>(k) * nb,
-            e.data());
-        b.bestE[static_cast<size_t>(i)] = max_of(e.data(), nb);
-      }
-    }
+    frame(b, 0);
     return;
   }
   // Two real frames as one complex FFT, z = a + i b (FFTW's SIMD codelets are complex; its real
