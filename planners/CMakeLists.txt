@@ -15,7 +15,9 @@ target_link_libraries(pinarray_planners PUBLIC pinarray::core Eigen3::Eigen pina
                                         nlohmann_json::nlohmann_json
                                         PRIVATE PkgConfig::FFTW3 ${OpenCV_LIBS})
 target_include_directories(pinarray_planners SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-target_compile_options(pinarray_planners PRIVATE ${PINARRAY_WARNINGS})
+# -ffp-contract=off: no fused multiply-adds, even in the AVX-512 clones (which have FMA) or on the
+# Pi (where it is the baseline), so a plan is the same on every machine (simd.hpp).
+target_compile_options(pinarray_planners PRIVATE ${PINARRAY_WARNINGS} -ffp-contract=off)
 set_target_properties(pinarray_planners PROPERTIES POSITION_INDEPENDENT_CODE ON)
 add_library(pinarray::planners ALIAS pinarray_planners)
 
