@@ -37,8 +37,8 @@ target_link_libraries(bench_planners PRIVATE pinarray_planners benchmark::benchm
 target_compile_options(bench_planners PRIVATE ${PINARRAY_WARNINGS})
 
 # The matching pursuit's inner loops (window fills, filter banks, quadratic forms) are written to
-# be vectorized; -O2's cheap cost model leaves them scalar. -Wno-psabi: mp.cpp's 4-lane vector
+# be vectorized; -O2's cheap cost model leaves them scalar. -Wno-psabi: their 4-lane vector
 # helpers are always inlined (into each target_clones clone), so the AVX argument ABI GCC warns
 # about is never used across a call.
 set_source_files_properties(src/mp.cpp PROPERTIES COMPILE_OPTIONS "-O3;-Wno-psabi")
-set_source_files_properties(src/mp2d.cpp PROPERTIES COMPILE_OPTIONS "-O3")
+set_source_files_properties(src/mp2d.cpp PROPERTIES COMPILE_OPTIONS "-O3;-Wno-psabi")

@@ -4,12 +4,15 @@
 //
 // The atom g(x - px) g(y - py) e^{2 pi i (kx x + ky y)} is separable, so its correlation is a
 // windowed transform along x of every row (A[y][ix, kx]), then one along y of every column of A
-// at each y position. Both are folded onto Lf bins by the index inside the window and run as
-// batched FFTW transforms; the energy of the best phase is a quadratic form of the correlation
-// whose coefficients (the Gram inverse, exact) depend only on the window's clipping class and the
-// bins, tabulated once per size. After an atom, only the changed rows' x transforms at the
-// positions whose window meets it are redone, then those columns' y transforms at the window
-// rows that meet it.
+// at each y position. Both fold the window onto Lf bins by the index inside it and take an FFT
+// of length Lf in SIMD registers, four rows (x) or four columns (y) at a time; the y kernel
+// turns its bins into energies and keeps their maximum before anything is stored, so a
+// recomputation writes A and one energy per window and nothing else (FFTW batches through
+// memory, gathered back into A, cost twice as much: 190 -> ~100 us for a 64x64 first term on one
+// core). The energy of the best phase is a quadratic form of the correlation whose coefficients
+// (the Gram inverse, exact) depend only on the window's clipping class and the bins, tabulated
+// once per size. After an atom, only the changed rows' x transforms at the positions whose window
+// meets it are redone, then those columns' y transforms at the window rows that meet it.
 //
 // The dictionary (MpDictionary's 2-D defaults): positions one scale apart (hop_2d 1) and bins
 // 1 / (2 s) (bins_2d 2, no 8-bin floor). The one before (positions half a scale apart, at least 8
@@ -17,17 +20,14 @@
 // redundant than the 1-D one (~2); this one has 54,336 there. The 4x4 and 16x16 message counts
 // stay within a few messages (docs/bench/planners.md), the peak still reaches 0 in 2 messages.
 #include <algorithm>  // std::clamp, std::fill, std::max, std::min, std::stable_sort
-#include <cmath>      // std::exp2, std::ceil, std::lround
+#include <cmath>      // std::cos, std::sin, std::exp2, std::ceil, std::lround
 #include <complex>    // std::complex
-#include <cstring>    // std::memset
+#include <cstring>    // std::memcpy
 #include <map>        // std::map
 #include <memory>     // std::shared_ptr, std::unique_ptr
 #include <mutex>      // std::mutex, std::lock_guard
 #include <tuple>      // std::tuple
 
-#include <fftw3.h>  // fftw_plan_guru_dft(_r2c), fftw_execute_dft(_r2c)
-
-#include "fftw_util.hpp"  // fftw_lock
 #include "fork_join.hpp"  // fork_join
 #include "greedy.hpp"     // greedy_plan, Support
 #include "internal.hpp"   // plan_mp2d, QuantRun
@@ -35,7 +35,7 @@
 #include "pinarray/planners/mp.hpp"
 
 // Hot loops: AVX2 where the CPU has it, the baseline elsewhere (simd.hpp: x86-64 only, not under
-// sanitizers; no FMA).
+// sanitizers; no FMA, so the plans do not depend on the machine).
 #define PA_MP2D_HOT PA_CLONES("default", "avx2")
 
 namespace pinarray::planners {
@@ -43,29 +43,6 @@ namespace pinarray::planners {
 using cd = std::complex<double>;
 
 namespace {
-
-// At most this many transforms per FFTW call (bounds the scratch buffers; full recomputations
-// are cut into chunks of window rows / positions).
-constexpr int kBatch = 512;
-
-// fftw_malloc'd doubles (SIMD aligned, so every execution has the alignment the plans were made
-// with).
-struct FftwBuf {
-  double* p = nullptr;
-  size_t n = 0;
-  FftwBuf() = default;
-  FftwBuf(const FftwBuf&) = delete;
-  FftwBuf& operator=(const FftwBuf&) = delete;
-  ~FftwBuf() { fftw_free(p); }
-  double* get(size_t want) {
-    if (want > n) {
-      fftw_free(p);
-      n = std::max(want, 2 * n);
-      p = fftw_alloc_real(n);
-    }
-    return p;
-  }
-};
 
 // One axis of a block: per position the window (the envelope's support clipped to the array,
 // or the whole axis for the cosines), folded onto Lf bins by the index inside the window, so
@@ -75,6 +52,7 @@ struct Axis {
   bool full = false;
   std::vector<int> pos, o0, m0, m1;  // position, window origin, valid m range [m0, m1)
   std::vector<double> g;             // npos x L envelope (0 outside the array)
+  std::vector<double> gw;            // the unclipped envelope g(m - h) over the window (kernels)
   std::vector<int> cls;              // clipping class of each position
   std::vector<double> S;             // per class: sum g^2
   std::vector<cd> Z;                 // per class x Lf: sum g^2 e^{i 4 pi j m / Lf}
@@ -89,76 +67,46 @@ struct Axis {
       }
     return {a, std::max(a, b)};
   }
+  // Samples a window reaches before the axis' first and after its last (zeros in the kernels'
+  // arrays, so a clipped window runs the same code as an inner one).
+  int before() const { return npos ? std::max(0, -o0.front()) : 0; }
+  int after() const { return npos ? std::max(0, o0.back() + L - extent) : 0; }
 };
 
 // Per block: s, both axes and the quadratic form of every atom's energy, per y class, y bin and
 // column c = jx * npx + ix: E = qa qu^2 + qb qu qv + qc qv^2 (qu + i qv the conjugate
-// correlation) is the energy of the best phase (pair_energy: the Gram inverse, or the 1-D fit
-// where the cosine and sine parts are collinear).
+// correlation) is the energy of the best phase (the Gram inverse, or the 1-D fit where the cosine
+// and sine parts are collinear).
 struct BlockLayout {
   double s = kInf;
   Axis ax, ay;
   int ncx = 1, ncols = 0;
+  int ncs = 0;    // row stride of A and of the forms: ncols rounded up to the kernels' 4 lanes
+  int top = 0;    // A's zero rows above y = 0 (ay.before())
+  int arows = 0;  // A's rows: top, the array rounded up to 4 rows, the zero rows below
   // Lf <= 2 on both axes (s <= 1): the bins are 0 and 1/2, the window's carriers +-1, so every
-  // correlation is real: A and the y batches hold real values, the transforms are real (R2HC).
+  // correlation is real: A has no imaginary part.
   bool real = false;
-  std::vector<double> qa, qb, qc;  // [cls_y][jy][c]
+  std::vector<double> qa, qb, qc;  // [cls_y][jy][c], c < ncs (0 past ncols)
 };
 
-enum PlanKind { kC2C, kR2C, kR2HC };  // in place, out of place (interleaved out), in place
-
-struct PlanKey {
-  int kind, Lf, count;
-  bool operator<(const PlanKey& o) const {
-    return std::tie(kind, Lf, count) < std::tie(o.kind, o.Lf, o.count);
-  }
-};
-
-// The dictionary's tables for one (rows, cols, dictionary), shared by every engine of that size,
-// and the batched FFTW plans (`count` transforms of length Lf at stride count: element k of
-// transform i at k * count + i; complex interleaved, where FFTW's SIMD codelets run along the
-// batch: 2-3x faster than split arrays for these lengths).
+// The dictionary's tables for one (rows, cols, dictionary), shared by every engine of that size.
 struct Layout {
   int rows = 0, cols = 0;
-  size_t batch_max = 0;  // >= Lf * count of any transform batch of this layout (scratch sizes)
+  int xl = 0, xr = 0;  // zero columns of the x-major residual left and right of the array
   std::vector<BlockLayout> blocks;
   std::vector<size_t> order;  // blocks by decreasing work (full recomputation)
-  mutable std::mutex mu;
-  mutable std::map<PlanKey, fftw_plan> plans;
-  mutable FftwBuf pin, pz;  // planning arrays (FFTW_ESTIMATE does not touch them)
-  Layout() = default;
-  Layout(const Layout&) = delete;
-  Layout& operator=(const Layout&) = delete;
-  ~Layout() {
-    std::lock_guard<std::mutex> g(detail::fftw_lock());
-    for (auto& kv : plans) fftw_destroy_plan(kv.second);
-  }
-  fftw_plan plan(int kind, int Lf, int count) const {
-    std::lock_guard<std::mutex> g(mu);
-    fftw_plan& p = plans[{kind, Lf, count}];
-    if (p) return p;
-    std::lock_guard<std::mutex> gf(detail::fftw_lock());
-    fftw_iodim dim{Lf, count, count}, many{count, 1, 1};
-    double *in = pin.get(batch_max), *z = pz.get(2 * batch_max);
-    auto* zc = reinterpret_cast<fftw_complex*>(z);
-    // fftw_malloc'd like the engines' scratch: the same alignment.
-    const fftw_r2r_kind hc = FFTW_R2HC;
-    if (kind == kR2C)
-      p = fftw_plan_guru_dft_r2c(1, &dim, 1, &many, in, zc, FFTW_ESTIMATE);
-    else if (kind == kR2HC)
-      p = fftw_plan_guru_r2r(1, &dim, 1, &many, in, in, &hc, FFTW_ESTIMATE);
-    else
-      p = fftw_plan_guru_dft(1, &dim, 1, &many, zc, zc, FFTW_FORWARD, FFTW_ESTIMATE);
-    return p;
-  }
 };
 
-// Batches are padded (zeros) to a multiple of 8 transforms, so that every row of a batch is as
-// aligned as its start, and to an odd multiple of 8: rows a power of two apart share cache sets
-// (FFTW takes 4x longer over 2048 transforms of 16 points at stride 2048 than at stride 2056).
+// Rows of the x-major residual are padded to an odd multiple of 8: columns a power of two apart
+// would share cache sets.
 int pad(int count) {
   const int n = (count + 7) / 8;
   return 8 * (n % 2 ? n : n + 1);
+}
+
+int round4(int n) {
+  return (n + 3) & ~3;
 }
 
 int pow2_at_least(double v) {
@@ -192,6 +140,7 @@ void make_axis(Axis& a, double s, int extent, const MpDictionary& d) {
   for (int p = 0; p < extent; p += a.step) a.pos.push_back(a.full ? 0 : p);
   a.npos = static_cast<int>(a.pos.size());
   a.g.assign(static_cast<size_t>(a.npos) * static_cast<size_t>(a.L), 0.0);
+  for (int m = 0; m < a.L; ++m) a.gw.push_back(gauss_pi(m - a.h, s));
   std::map<std::pair<int, int>, int> classes;  // (clipped left, clipped right) -> class
   for (int i = 0; i < a.npos; ++i) {
     const int p = a.pos[static_cast<size_t>(i)];
@@ -224,8 +173,11 @@ void make_forms(BlockLayout& b) {
   const Axis &ax = b.ax, &ay = b.ay;
   b.ncx = ax.Lf / 2 + 1;
   b.ncols = b.ncx * ax.npos;
+  b.ncs = round4(b.ncols);
   b.real = ax.Lf <= 2 && ay.Lf <= 2;
-  const size_t n = ay.S.size() * static_cast<size_t>(ay.Lf) * static_cast<size_t>(b.ncols);
+  b.top = ay.before();
+  b.arows = b.top + std::max(round4(ay.extent), ay.extent + ay.after());
+  const size_t n = ay.S.size() * static_cast<size_t>(ay.Lf) * static_cast<size_t>(b.ncs);
   b.qa.assign(n, 0.0);
   b.qb.assign(n, 0.0);
   b.qc.assign(n, 0.0);
@@ -238,7 +190,7 @@ void make_forms(BlockLayout& b) {
           const cd Z = ax.Z[static_cast<size_t>(cx * ax.Lf + jx)] * ay.Z[cy * ay.Lf + jy];
           const double uu = 0.5 * (S0 + Z.real()), vv = 0.5 * (S0 - Z.real()), uv = 0.5 * Z.imag();
           const double det = uu * vv - uv * uv;
-          const size_t k = (cy * ay.Lf + jy) * b.ncols + jx * ax.npos + ix;
+          const size_t k = (cy * ay.Lf + jy) * b.ncs + jx * ax.npos + ix;
           if (det > 1e-12 * S0 * S0) {
             b.qa[k] = vv / det;
             b.qb[k] = -2.0 * uv / det;
@@ -268,9 +220,8 @@ std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionar
     make_axis(b.ax, s, cols, d);
     make_axis(b.ay, s, rows, d);
     make_forms(b);
-    // Batches hold at most max(kBatch, one row's or one window row's transforms).
-    const size_t most = static_cast<size_t>(pad(std::max({kBatch, rows, b.ncols})));
-    L->batch_max = std::max(L->batch_max, static_cast<size_t>(std::max(b.ax.Lf, b.ay.Lf)) * most);
+    L->xl = std::max(L->xl, b.ax.before());
+    L->xr = std::max(L->xr, b.ax.after());
     L->blocks.push_back(std::move(b));
   }
   // Work of a full pass ~ fold lengths x columns of both steps.
@@ -287,8 +238,7 @@ std::shared_ptr<const Layout> build_layout(int rows, int cols, const MpDictionar
 std::shared_ptr<const Layout> layout_for(int rows, int cols, const MpDictionary& d) {
   using Key = std::tuple<int, int, double, double, double, double, int, bool>;
   static std::mutex mu;
-  // Never destroyed: a layout's destructor takes FFTW's lock, which may be gone at exit.
-  static auto& cache = *new std::map<Key, std::shared_ptr<const Layout>>;
+  static std::map<Key, std::shared_ptr<const Layout>> cache;
   const Key k{rows, cols, d.min_scale, d.max_scale, d.hop_2d, d.bins_2d, d.min_bins_2d, d.cosines};
   {
     std::lock_guard<std::mutex> g(mu);
@@ -300,14 +250,289 @@ std::shared_ptr<const Layout> layout_for(int rows, int cols, const MpDictionary&
   return cache.emplace(k, L).first->second;
 }
 
-// dst[i] = w src[i]
-PA_MP2D_HOT void scale(double* __restrict dst, const double* __restrict src, double w, int n) {
-  for (int i = 0; i < n; ++i) dst[i] = w * src[i];
+// ---- The kernels: GCC vector extensions, four rows or columns per register. ----
+
+typedef double v4d __attribute__((vector_size(32)));
+__attribute__((always_inline)) inline v4d ld4(const double* p) {
+  v4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+__attribute__((always_inline)) inline void st4(double* p, v4d v) {
+  std::memcpy(p, &v, sizeof v);
 }
 
-// dst[i] += w src[i]
-PA_MP2D_HOT void axpy(double* __restrict dst, const double* __restrict src, double w, int n) {
-  for (int i = 0; i < n; ++i) dst[i] += w * src[i];
+// e^{-2 pi i k / N} at [N + k] for N = 1, 2, ..., 256 and k < N; exact at the quarter turns (the
+// cosines' and the real blocks' bins stay exactly real).
+struct Twiddles {
+  double c[512], s[512];
+  Twiddles() {
+    for (int N = 1; N <= 256; N *= 2)
+      for (int k = 0; k < N; ++k) {
+        double cv = std::cos(2 * kPi * k / N), sv = -std::sin(2 * kPi * k / N);
+        if (4 * k % N == 0) {
+          const int q = 4 * k / N;
+          cv = q == 0 ? 1.0 : q == 2 ? -1.0 : 0.0;
+          sv = q == 1 ? -1.0 : q == 3 ? 1.0 : 0.0;
+        }
+        c[N + k] = cv;
+        s[N + k] = sv;
+      }
+  }
+};
+const Twiddles kTw;
+
+// Bit reversal of k < N: the folds write their bins in this order, so the FFT needs no
+// permutation pass.
+template <int N>
+struct BitRev {
+  int v[N];
+  constexpr BitRev() : v() {
+    for (int k = 0; k < N; ++k) {
+      int r = 0;
+      for (int b = 1, t = k; b < N; b *= 2, t /= 2) r = 2 * r + (t & 1);
+      v[k] = r;
+    }
+  }
+};
+
+// One radix-2 butterfly: (a, b) <- (a + w b, a - w b).
+__attribute__((always_inline)) inline void bfly(v4d* re, v4d* im, int a, int b, int N, int k) {
+  v4d tr, ti;
+  if (k == 0) {  // w = 1
+    tr = re[b];
+    ti = im[b];
+  } else if (4 * k == N) {  // w = -i
+    tr = im[b];
+    ti = -re[b];
+  } else {
+    const double wr = kTw.c[N + k], wi = kTw.s[N + k];
+    tr = wr * re[b] - wi * im[b];
+    ti = wr * im[b] + wi * re[b];
+  }
+  re[b] = re[a] - tr;
+  im[b] = im[a] - ti;
+  re[a] = re[a] + tr;
+  im[a] = im[a] + ti;
+}
+
+// In-place decimation-in-time FFT (forward, unnormalized, as FFTW's) of N complex lanes given in
+// bit-reversed order. Up to 32 points unrolled whole (the twiddles and indices constant, the
+// data in registers); longer ones (only the cosines at 64 modules and more) by loops.
+template <int N>
+__attribute__((always_inline)) inline void fft_br(v4d* re, v4d* im) {
+  if constexpr (N >= 2 && N <= 32) {
+    fft_br<N / 2>(re, im);
+    fft_br<N / 2>(re + N / 2, im + N / 2);
+#pragma GCC unroll 16
+    for (int k = 0; k < N / 2; ++k) bfly(re, im, k, k + N / 2, N, k);
+  } else if constexpr (N > 32) {
+    for (int len = 2; len <= N; len *= 2)
+      for (int i = 0; i < N; i += len)
+        for (int k = 0; k < len / 2; ++k) bfly(re, im, i + k, i + k + len / 2, len, k);
+  }
+}
+
+// Fold of one window onto LF bins, four lanes at a time: F[k] = sum_t g[k + t LF] x[k + t LF]
+// (x at p + (k + t LF) * stride), written at bit-reversed index br[k] when Rev.
+template <int LF, bool Rev>
+__attribute__((always_inline)) inline void fold(const double* g, int L, const double* p,
+                                                size_t stride, v4d* F) {
+  static constexpr BitRev<LF> br{};
+#pragma GCC unroll 32
+  for (int k = 0; k < LF; ++k) F[k] = v4d{};
+  // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
+  int m0 = 0;
+  for (; m0 + LF <= L; m0 += LF) {
+#pragma GCC unroll 32
+    for (int k = 0; k < LF; ++k)
+      F[Rev ? br.v[k] : k] += g[m0 + k] * ld4(p + static_cast<size_t>(m0 + k) * stride);
+  }
+#pragma GCC unroll 32
+  for (int k = 0; k < LF; ++k)
+    if (m0 + k < L)
+      F[Rev ? br.v[k] : k] += g[m0 + k] * ld4(p + static_cast<size_t>(m0 + k) * stride);
+}
+
+// Four lanes of four vectors transposed: out[l][i] = in[i][l].
+__attribute__((always_inline)) inline void transpose4(const v4d* in, v4d* out) {
+  typedef long long v4l __attribute__((vector_size(32)));
+  const v4d t0 = __builtin_shuffle(in[0], in[1], v4l{0, 4, 2, 6});
+  const v4d t1 = __builtin_shuffle(in[0], in[1], v4l{1, 5, 3, 7});
+  const v4d t2 = __builtin_shuffle(in[2], in[3], v4l{0, 4, 2, 6});
+  const v4d t3 = __builtin_shuffle(in[2], in[3], v4l{1, 5, 3, 7});
+  out[0] = __builtin_shuffle(t0, t2, v4l{0, 1, 4, 5});
+  out[1] = __builtin_shuffle(t1, t3, v4l{0, 1, 4, 5});
+  out[2] = __builtin_shuffle(t0, t2, v4l{2, 3, 6, 7});
+  out[3] = __builtin_shuffle(t1, t3, v4l{2, 3, 6, 7});
+}
+
+// The x transforms of P positions from ix for rows [y0, y1) (multiples of 4), from the x-major
+// residual (column x at rT + (x + xl) * rs): bins jx = 0 .. LF/2 of the real input into
+// A[top + y][jx * npx + ix], re and im planes (im left alone when LF <= 2: those bins are real).
+// The lanes are rows; with P = 4 positions a 4x4 transpose turns them into four stores along a
+// row of A (element by element, the stores cost more than the transform).
+template <int LF, int P>
+__attribute__((always_inline)) inline void x_group(const BlockLayout& b, int ix, int y,
+                                                   const double* rT, int rs, int xl, double* Are,
+                                                   double* Aim) {
+  constexpr int nb = LF / 2 + 1;
+  const Axis& a = b.ax;
+  const size_t ncs = static_cast<size_t>(b.ncs), npx = static_cast<size_t>(a.npos);
+  {
+    v4d Xr[P][nb], Xi[P][nb];
+    for (int q = 0; q < P; ++q) {
+      const double* col = rT + static_cast<size_t>(a.o0[static_cast<size_t>(ix + q)] + xl) * rs + y;
+      v4d F[LF];
+      fold<LF, false>(a.gw.data(), a.L, col, static_cast<size_t>(rs), F);
+      if constexpr (LF == 1) {
+        Xr[q][0] = F[0];
+      } else if constexpr (LF == 2) {
+        Xr[q][0] = F[0] + F[1];
+        Xr[q][1] = F[0] - F[1];
+      } else {
+        // The real FFT as a complex one of half the length over z_k = x_2k + i x_2k+1, then the
+        // split X_j = E_j + w^j O_j (E, O the transforms of the even and odd samples).
+        constexpr int H = LF / 2;
+        static constexpr BitRev<H> br{};
+        v4d zr[H], zi[H];
+        for (int k = 0; k < H; ++k) {
+          zr[br.v[k]] = F[2 * k];
+          zi[br.v[k]] = F[2 * k + 1];
+        }
+        fft_br<H>(zr, zi);
+#pragma GCC unroll 17
+        for (int j = 0; j <= H; ++j) {
+          const v4d Zr = zr[j % H], Zi = zi[j % H], Cr = zr[(H - j) % H], Ci = -zi[(H - j) % H];
+          const v4d Er = 0.5 * (Zr + Cr), Ei = 0.5 * (Zi + Ci);
+          const v4d Or = 0.5 * (Zi - Ci), Oi = -0.5 * (Zr - Cr);
+          const double wr = kTw.c[LF + j], wi = kTw.s[LF + j];
+          Xr[q][j] = Er + (wr * Or - wi * Oi);
+          Xi[q][j] = Ei + (wr * Oi + wi * Or);
+        }
+      }
+    }
+    const size_t at = static_cast<size_t>(b.top + y) * ncs + static_cast<size_t>(ix);
+    auto put = [&](double* plane, const v4d(*X)[nb]) {
+      for (int j = 0; j < nb; ++j) {
+        double* d = plane + at + static_cast<size_t>(j) * npx;
+        if constexpr (P == 4) {
+          const v4d in[4] = {X[0][j], X[1][j], X[2][j], X[3][j]};
+          v4d out[4];
+          transpose4(in, out);
+          for (size_t l = 0; l < 4; ++l) st4(d + l * ncs, out[l]);
+        } else {
+          for (size_t l = 0; l < 4; ++l) d[l * ncs] = X[0][j][l];
+        }
+      }
+    };
+    put(Are, Xr);
+    if constexpr (LF > 2) put(Aim, Xi);
+  }
+}
+
+// Positions [ia, ib) for rows [y0, y1) (multiples of 4). Rows outermost: four rows of A are
+// written whole before the next (positions outermost wrote every row of A per position group,
+// half cache lines that were evicted before the other half came: 128x128 took 10x 64x64's time).
+template <int LF>
+__attribute__((always_inline)) inline void x_kernel(const BlockLayout& b, int ia, int ib,
+                                                    const double* rT, int rs, int xl, int y0,
+                                                    int y1, double* Are, double* Aim) {
+  for (int y = y0; y < y1; y += 4) {
+    int ix = ia;
+    for (; ix + 4 <= ib; ix += 4) x_group<LF, 4>(b, ix, y, rT, rs, xl, Are, Aim);
+    for (; ix < ib; ++ix) x_group<LF, 1>(b, ix, y, rT, rs, xl, Are, Aim);
+  }
+}
+
+// The y transforms of window row iy over columns [c0, c1) (multiples of 4) and their energies:
+// per column the largest over the y bins (emax) and, with Track, the first bin reaching it.
+template <int LF, bool Real, bool Track>
+__attribute__((always_inline)) inline void y_kernel(const BlockLayout& b, int iy, int c0, int c1,
+                                                    const double* Are, const double* Aim,
+                                                    double* emax, double* jbest) {
+  const Axis& a = b.ay;
+  const size_t ncs = static_cast<size_t>(b.ncs), ui = static_cast<size_t>(iy);
+  const size_t r0 = static_cast<size_t>(a.o0[ui] + b.top) * ncs;
+  const size_t q0 = static_cast<size_t>(a.cls[ui]) * static_cast<size_t>(LF) * ncs;
+  const double *qa = b.qa.data() + q0, *qb = b.qb.data() + q0, *qc = b.qc.data() + q0;
+  for (int c = c0; c < c1; c += 4) {
+    v4d em = {}, jb = {};
+    if constexpr (Real) {
+      static_assert(LF <= 2, "real blocks have at most 2 bins");
+      v4d F[LF];
+      fold<LF, false>(a.gw.data(), a.L, Are + r0 + static_cast<size_t>(c), ncs, F);
+      v4d X[LF];
+      if constexpr (LF == 1) {
+        X[0] = F[0];
+      } else {
+        X[0] = F[0] + F[1];
+        X[1] = F[0] - F[1];
+      }
+      for (int j = 0; j < LF; ++j) {
+        const v4d e = ld4(qa + static_cast<size_t>(j) * ncs + static_cast<size_t>(c)) * X[j] * X[j];
+        if constexpr (Track) jb = e > em ? double(j) + v4d{} : jb;
+        em = e > em ? e : em;
+      }
+    } else {
+      v4d Fr[LF], Fi[LF];
+      fold<LF, true>(a.gw.data(), a.L, Are + r0 + static_cast<size_t>(c), ncs, Fr);
+      fold<LF, true>(a.gw.data(), a.L, Aim + r0 + static_cast<size_t>(c), ncs, Fi);
+      fft_br<LF>(Fr, Fi);
+#pragma GCC unroll 32
+      for (int j = 0; j < LF; ++j) {
+        const size_t q = static_cast<size_t>(j) * ncs + static_cast<size_t>(c);
+        const v4d u = Fr[j], v = -Fi[j];
+        const v4d e = ld4(qa + q) * u * u + ld4(qb + q) * u * v + ld4(qc + q) * v * v;
+        if constexpr (Track) jb = e > em ? double(j) + v4d{} : jb;
+        em = e > em ? e : em;
+      }
+    }
+    st4(emax + c, em);
+    if constexpr (Track) st4(jbest + c, jb);
+  }
+}
+
+// The kernels for each fold length, compiled per target (the hot loops' clones).
+PA_MP2D_HOT void x_any(const BlockLayout& b, int ia, int ib, const double* rT, int rs, int xl,
+                       int y0, int y1, double* Are, double* Aim) {
+  switch (b.ax.Lf) {
+#define PA_X(n) \
+  case n:       \
+    return x_kernel<n>(b, ia, ib, rT, rs, xl, y0, y1, Are, Aim);
+    PA_X(1) PA_X(2) PA_X(4) PA_X(8) PA_X(16) PA_X(32) PA_X(64) PA_X(128) PA_X(256)
+#undef PA_X
+  }
+}
+
+template <bool Track>
+PA_MP2D_HOT void y_any(const BlockLayout& b, int iy, int c0, int c1, const double* Are,
+                       const double* Aim, double* emax, double* jbest) {
+  if (b.real) {
+    if (b.ay.Lf == 1) return y_kernel<1, true, Track>(b, iy, c0, c1, Are, Aim, emax, jbest);
+    return y_kernel<2, true, Track>(b, iy, c0, c1, Are, Aim, emax, jbest);
+  }
+  switch (b.ay.Lf) {
+#define PA_Y(n) \
+  case n:       \
+    return y_kernel<n, false, Track>(b, iy, c0, c1, Are, Aim, emax, jbest);
+    PA_Y(1) PA_Y(2) PA_Y(4) PA_Y(8) PA_Y(16) PA_Y(32) PA_Y(64) PA_Y(128) PA_Y(256)
+#undef PA_Y
+  }
+}
+
+// max(-1, e[0..n)), four lanes at a time (a running scalar maximum is one long dependency chain).
+PA_MP2D_HOT double row_max(const double* __restrict e, int n) {
+  v4d m4 = {-1, -1, -1, -1};
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const v4d v = ld4(e + i);
+    m4 = v > m4 ? v : m4;
+  }
+  double m = -1;
+  for (int l = 0; l < 4; ++l) m = m4[l] > m ? m4[l] : m;
+  for (; i < n; ++i) m = e[i] > m ? e[i] : m;
+  return m;
 }
 
 // Per window t: the larger of its best so far and kx bin jx's best (y bin jbest[t]), with its
@@ -324,88 +549,20 @@ PA_MP2D_HOT void best_of(const double* __restrict e, const double* __restrict jb
   }
 }
 
-// The same for real correlations (qv = 0: E = qa qu^2).
-PA_MP2D_HOT void energies_re(const double* __restrict z, const double* __restrict qa, int n,
-                             double jy, double* __restrict emax, double* __restrict jbest) {
-  for (int i = 0; i < n; ++i) {
-    const double e = qa[i] * z[i] * z[i];
-    const double em = emax[i], jo = jbest[i];
-    const double gt = e > em ? 1.0 : 0.0;  // see best_of
-    emax[i] = e > em ? e : em;
-    jbest[i] = jo + gt * (jy - jo);
-  }
-}
-
-// max(-1, e[0..n))
-PA_MP2D_HOT double row_max(const double* __restrict e, int n) {
-  double m = -1;
-  for (int i = 0; i < n; ++i) m = e[i] > m ? e[i] : m;
-  return m;
-}
-
-// dst[i] = src[i * stride]
-void gather(double* __restrict dst, const double* __restrict src, int stride, int n) {
-  for (int i = 0; i < n; ++i) dst[i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
-}
-
-// Complex dst[i] = src[i * stride] (interleaved), and from real values.
-void gather2(double* __restrict dst, const double* __restrict src, int stride, int n) {
-  for (int i = 0; i < n; ++i) {
-    dst[2 * i] = src[2 * static_cast<size_t>(i) * static_cast<size_t>(stride)];
-    dst[2 * i + 1] = src[2 * static_cast<size_t>(i) * static_cast<size_t>(stride) + 1];
-  }
-}
-void gather_real(double* __restrict dst, const double* __restrict src, int stride, int n) {
-  for (int i = 0; i < n; ++i) {
-    dst[2 * i] = src[static_cast<size_t>(i) * static_cast<size_t>(stride)];
-    dst[2 * i + 1] = 0.0;
-  }
-}
-
-// Maxima only (the bulk of a recomputation: which bin won is needed for one window, the chosen
-// one, and Mp2D::match gets it by y_step<true> on that window alone).
-PA_MP2D_HOT void energies_max(const double* __restrict z, const double* __restrict qa,
-                              const double* __restrict qb, const double* __restrict qc, int n,
-                              double* __restrict emax) {
-  for (int i = 0; i < n; ++i) {
-    const double qu = z[2 * i], qv = -z[2 * i + 1];
-    const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
-    emax[i] = e > emax[i] ? e : emax[i];
-  }
-}
-PA_MP2D_HOT void energies_re_max(const double* __restrict z, const double* __restrict qa, int n,
-                                 double* __restrict emax) {
-  for (int i = 0; i < n; ++i) {
-    const double e = qa[i] * z[i] * z[i];
-    emax[i] = e > emax[i] ? e : emax[i];
-  }
-}
 PA_MP2D_HOT void max_into(const double* __restrict e, int n, double* __restrict m) {
   for (int t = 0; t < n; ++t) m[t] = e[t] > m[t] ? e[t] : m[t];
-}
-
-// Energy of every atom of one y bin over n columns; the running maximum over y bins per column.
-PA_MP2D_HOT void energies(const double* __restrict z, const double* __restrict qa,
-                          const double* __restrict qb, const double* __restrict qc, int n,
-                          double jy, double* __restrict emax, double* __restrict jbest) {
-  for (int i = 0; i < n; ++i) {
-    const double qu = z[2 * i], qv = -z[2 * i + 1];
-    const double e = qa[i] * qu * qu + qb[i] * qu * qv + qc[i] * qv * qv;
-    const double em = emax[i], jo = jbest[i];
-    const double gt = e > em ? 1.0 : 0.0;  // see best_of
-    emax[i] = e > em ? e : em;
-    jbest[i] = jo + gt * (jy - jo);
-  }
 }
 
 }  // namespace
 
 struct Mp2D::Impl {
   struct State {
-    std::unique_ptr<double[]> A;  // x transforms, complex interleaved: [y][c], c = jx * npx + ix
-    std::vector<double> bestE;    // per window iy * npx + ix
-    std::vector<int> bestJ;       // jy * ncx + jx
-    std::vector<double> rowE;     // per window row: the maximum of bestE, at rowI
+    // x transforms, re and im planes (im empty for real blocks): [top + y][c], c = jx * npx + ix,
+    // row stride ncs; the rows above, below and past the array stay 0.
+    std::unique_ptr<double[]> Are, Aim;
+    std::vector<double> bestE;  // per window iy * npx + ix
+    std::vector<int> bestJ;     // jy * ncx + jx (kept for the window match() asks about)
+    std::vector<double> rowE;   // per window row: the maximum of bestE, at rowI
     std::vector<int> rowI;
     double maxE = -1;
     int maxI = 0;
@@ -413,19 +570,11 @@ struct Mp2D::Impl {
   int rows = 0, cols = 0;
   std::shared_ptr<const Layout> lay;
   Eigen::VectorXd r;
-  int rs = 0;              // rT's column stride: pad(rows), not a power of two (cache sets)
-  std::vector<double> rT;  // the residual x major (column x contiguous over y)
+  int rs = 0;  // rT's column stride: pad(rows), not a power of two (cache sets)
+  // The residual x major: column x (contiguous over y) at (x + xl) * rs, zero columns around the
+  // array and zero rows past it, so the kernels read whole windows of four rows.
+  std::vector<double> rT;
   std::vector<State> st;
-  // Scratch of this thread's engines (used only inside one call): the x transforms' real input,
-  // and complex batches (the x transforms' output, the y transforms in place).
-  static FftwBuf& scratch_in() {
-    thread_local FftwBuf b;
-    return b;
-  }
-  static FftwBuf& scratch_z() {
-    thread_local FftwBuf b;
-    return b;
-  }
   struct Tmp {
     std::vector<double> emax, jbest, wbest, wj;
   };
@@ -434,77 +583,91 @@ struct Mp2D::Impl {
     return t;
   }
 
+  // Engines of one size come and go, one per shape: their arrays are kept for the next one, so
+  // a first term allocates and zeroes nothing (at 128x128 the page faults of fresh arrays took
+  // ~20 % of it). What the kernels never write (the zero pads) stays zero from the first use.
+  struct Arrays {
+    std::vector<State> st;
+    std::vector<double> rT;
+  };
+  static std::mutex& pool_mu() {
+    static std::mutex m;
+    return m;
+  }
+  static std::map<const Layout*, std::vector<Arrays>>& pool() {
+    static std::map<const Layout*, std::vector<Arrays>> p;  // layouts live as long as the process
+    return p;
+  }
+  void acquire() {
+    {
+      std::lock_guard<std::mutex> g(pool_mu());
+      auto& v = pool()[lay.get()];
+      if (!v.empty()) {
+        st = std::move(v.back().st);
+        rT = std::move(v.back().rT);
+        v.pop_back();
+        rs = pad(rows);
+        return;
+      }
+    }
+    init();
+  }
+  ~Impl() {
+    if (!lay || st.empty()) return;
+    std::lock_guard<std::mutex> g(pool_mu());
+    auto& v = pool()[lay.get()];
+    if (v.size() < 4) v.push_back({std::move(st), std::move(rT)});  // a few engines at once
+  }
+
   void init() {
     st.resize(lay->blocks.size());
     for (size_t bi = 0; bi < st.size(); ++bi) {
       const BlockLayout& b = lay->blocks[bi];
       State& s = st[bi];
-      // Not initialised: every x transform is written before it is read.
-      s.A.reset(
-          new double[(b.real ? 1 : 2) * static_cast<size_t>(rows) * static_cast<size_t>(b.ncols)]);
+      // Only what the x kernels never write is zeroed (the rows around the array, the columns
+      // past ncols; all of im if the x bins are real): zeroing all took 9 % of a first term.
+      const size_t n = static_cast<size_t>(b.arows) * static_cast<size_t>(b.ncs);
+      s.Are.reset(new double[n]);
+      s.Aim.reset(b.real ? nullptr : new double[n]);
+      for (double* A : {s.Are.get(), s.Aim.get()}) {
+        if (!A) continue;
+        if (A == s.Aim.get() && b.ax.Lf <= 2) {
+          std::fill(A, A + n, 0.0);
+          continue;
+        }
+        const size_t ncs = static_cast<size_t>(b.ncs), y0 = static_cast<size_t>(b.top),
+                     y1 = static_cast<size_t>(b.top + rows);
+        std::fill(A, A + y0 * ncs, 0.0);
+        std::fill(A + y1 * ncs, A + n, 0.0);
+        for (size_t y = y0; y < y1; ++y)
+          std::fill(A + y * ncs + static_cast<size_t>(b.ncols), A + (y + 1) * ncs, 0.0);
+      }
       s.bestE.assign(static_cast<size_t>(b.ax.npos) * static_cast<size_t>(b.ay.npos), 0.0);
       s.bestJ.assign(s.bestE.size(), 0);
       s.rowE.assign(static_cast<size_t>(b.ay.npos), 0.0);
       s.rowI.assign(static_cast<size_t>(b.ay.npos), 0);
     }
+    rs = pad(rows);
+    rT.assign(static_cast<size_t>(rs) * static_cast<size_t>(lay->xl + cols + lay->xr), 0.0);
+  }
+
+  double& rt(int x, int y) {
+    return rT[static_cast<size_t>(x + lay->xl) * static_cast<size_t>(rs) + static_cast<size_t>(y)];
   }
 
   void transpose_all() {
-    rs = pad(rows);
-    rT.resize(static_cast<size_t>(rs) * static_cast<size_t>(cols));
     for (int y = 0; y < rows; ++y)
-      for (int x = 0; x < cols; ++x)
-        rT[static_cast<size_t>(x) * rs + static_cast<size_t>(y)] = r(y * cols + x);
+      for (int x = 0; x < cols; ++x) rt(x, y) = r(y * cols + x);
   }
 
-  // x transforms of rows [ya, yb) at positions [ia, ib) into A. In a batch, transform
-  // (ix - i0) * nrp + (y - ya): one position's rows together (the fold runs along y), nrp an odd
-  // multiple of 8 >= nr so that reading them back across positions does not hit one cache set.
+  // x transforms of rows [ya, yb) (widened to whole groups of four) at positions [ia, ib).
   void x_step(size_t bi, int ia, int ib, int ya, int yb) {
     const BlockLayout& b = lay->blocks[bi];
-    const Axis& a = b.ax;
     State& s = st[bi];
-    const int nr = yb - ya, Lf = a.Lf, npx = a.npos, nrp = pad(nr);
-    if (nr <= 0 || ib <= ia) return;
-    const int chunk = std::max(1, kBatch / nrp);
-    for (int i0 = ia; i0 < ib; i0 += chunk) {
-      const int i1 = std::min(ib, i0 + chunk), count = pad((i1 - i0) * nrp);
-      const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      double* in = scratch_in().get(lay->batch_max);
-      std::memset(in, 0, n * sizeof(double));
-      for (int ix = i0; ix < i1; ++ix) {
-        const size_t ii = static_cast<size_t>(ix);
-        const double* g = a.g.data() + ii * static_cast<size_t>(a.L);
-        double* col = in + static_cast<size_t>((ix - i0) * nrp);
-        for (int m = a.m0[ii]; m < a.m1[ii]; ++m)
-          axpy(col + static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count),
-               rT.data() + static_cast<size_t>(a.o0[ii] + m) * static_cast<size_t>(rs) +
-                   static_cast<size_t>(ya),
-               g[m], nr);
-      }
-      double* out = scratch_z().get(2 * lay->batch_max);
-      if (b.real) {
-        if (Lf > 1) fftw_execute_r2r(lay->plan(kR2HC, Lf, count), in, in);  // [X0, X1], real
-      } else if (Lf > 1) {
-        fftw_execute_dft_r2c(lay->plan(kR2C, Lf, count), in, reinterpret_cast<fftw_complex*>(out));
-      }
-      // Into A[y][jx * npx + ix]: contiguous writes, reads nrp apart.
-      const size_t cw = b.real ? 1 : 2;
-      for (int yl = 0; yl < nr; ++yl) {
-        double* arow = s.A.get() + cw * static_cast<size_t>(ya + yl) * b.ncols;
-        for (int jx = 0; jx < b.ncx; ++jx) {
-          const size_t src =
-              static_cast<size_t>(jx) * static_cast<size_t>(count) + static_cast<size_t>(yl);
-          const size_t dst = cw * static_cast<size_t>(jx * npx + i0);
-          if (b.real)
-            gather(arow + dst, in + src, nrp, i1 - i0);
-          else if (Lf > 1)
-            gather2(arow + dst, out + 2 * src, nrp, i1 - i0);
-          else
-            gather_real(arow + dst, in + src, nrp, i1 - i0);
-        }
-      }
-    }
+    if (yb <= ya || ib <= ia) return;
+    const int y0 = ya & ~3, y1 = round4(yb);
+    double* Aim = b.real ? nullptr : s.Aim.get();
+    x_any(b, ia, ib, rT.data(), rs, lay->xl, y0, y1, s.Are.get(), Aim);
   }
 
   // y transforms and energies of windows [ya, yb) x [ia, ib) (window indices), from A.
@@ -514,99 +677,43 @@ struct Mp2D::Impl {
     const BlockLayout& b = lay->blocks[bi];
     const Axis &ax = b.ax, &ay = b.ay;
     State& s = st[bi];
-    const int npx = ax.npos, w = ib - ia, nsel = b.ncx * w, Lf = ay.Lf;
+    const int npx = ax.npos, w = ib - ia;
     if (w <= 0 || yb <= ya) return;
-    // Columns (jx, ia..ib) are contiguous in A: one run when all positions are selected.
-    const bool one_run = w == npx;
-    const int runs = one_run ? 1 : b.ncx, run_len = one_run ? nsel : w;
-    const int chunk = std::max(1, kBatch / nsel);
     Tmp& T = tmp();
     auto &emax = T.emax, &jbest = T.jbest, &wbest = T.wbest, &wj = T.wj;
-    emax.resize(static_cast<size_t>(nsel));
-    jbest.resize(static_cast<size_t>(nsel));
+    emax.resize(static_cast<size_t>(b.ncs));
+    jbest.resize(static_cast<size_t>(b.ncs));
     wbest.resize(static_cast<size_t>(w));
     wj.resize(static_cast<size_t>(w));
-    for (int i0 = ya; i0 < yb; i0 += chunk) {
-      const int i1 = std::min(yb, i0 + chunk), count = pad((i1 - i0) * nsel);
-      const size_t n = static_cast<size_t>(Lf) * static_cast<size_t>(count);
-      const size_t cw = b.real ? 1 : 2;  // doubles per value
-      double* F = b.real ? scratch_in().get(lay->batch_max) : scratch_z().get(2 * lay->batch_max);
-      (void)n;
-      const size_t used = static_cast<size_t>((i1 - i0) * nsel);
-      for (int k = 0; k < Lf; ++k)  // the padding transforms
-        std::memset(F + cw * (static_cast<size_t>(k) * count + used), 0,
-                    cw * (static_cast<size_t>(count) - used) * sizeof(double));
-      for (int iy = i0; iy < i1; ++iy) {
-        const size_t ii = static_cast<size_t>(iy);
-        const double* g = ay.g.data() + ii * static_cast<size_t>(ay.L);
-        const size_t w0 = static_cast<size_t>((iy - i0) * nsel);
-        // The first Lf rows of a window that spans Lf or more set the bins (no zeroing pass).
-        const bool spans = ay.m1[ii] - ay.m0[ii] >= Lf;
-        if (!spans)
-          for (int k = 0; k < Lf; ++k)
-            std::memset(F + cw * (static_cast<size_t>(k) * count + w0), 0,
-                        cw * static_cast<size_t>(nsel) * sizeof(double));
-        for (int m = ay.m0[ii]; m < ay.m1[ii]; ++m) {
-          const size_t row = static_cast<size_t>(ay.o0[ii] + m) * static_cast<size_t>(b.ncols);
-          const size_t dst = static_cast<size_t>(m & (Lf - 1)) * static_cast<size_t>(count) + w0;
-          const bool first = spans && m < ay.m0[ii] + Lf;
-          for (int k = 0; k < runs; ++k) {
-            const size_t c = row + static_cast<size_t>(k * npx + ia);
-            const size_t d = dst + static_cast<size_t>(k * run_len);
-            const int len = static_cast<int>(cw) * run_len;
-            if (first)
-              scale(F + cw * d, s.A.get() + cw * c, g[m], len);
-            else
-              axpy(F + cw * d, s.A.get() + cw * c, g[m], len);
-          }
+    const double* Are = s.Are.get();
+    const double* Aim = b.real ? nullptr : s.Aim.get();
+    for (int iy = ya; iy < yb; ++iy) {
+      // Columns jx * npx + [ia, ib) for every jx, in groups of four (a group the previous run
+      // already covered is not redone; the lanes past a run are other columns' true values).
+      if (w == npx) {
+        y_any<Track>(b, iy, 0, b.ncs, Are, Aim, emax.data(), jbest.data());
+      } else {
+        int done = 0;
+        for (int jx = 0; jx < b.ncx; ++jx) {
+          const int c0 = std::max(done, (jx * npx + ia) & ~3), c1 = round4(jx * npx + ib);
+          if (c0 < c1) y_any<Track>(b, iy, c0, c1, Are, Aim, emax.data(), jbest.data());
+          done = std::max(done, c1);
         }
       }
-      if (Lf > 1 && b.real) {
-        fftw_execute_r2r(lay->plan(kR2HC, Lf, count), F, F);
-      } else if (Lf > 1) {
-        auto* Fc = reinterpret_cast<fftw_complex*>(F);
-        fftw_execute_dft(lay->plan(kC2C, Lf, count), Fc, Fc);
+      // Best over kx per window (an exact tie keeps the lower kx).
+      std::fill(wbest.begin(), wbest.end(), 0.0);
+      if (Track) {
+        std::fill(wj.begin(), wj.end(), 0.0);
+        for (int jx = 0; jx < b.ncx; ++jx)
+          best_of(emax.data() + jx * npx + ia, jbest.data() + jx * npx + ia, b.ncx, jx, w,
+                  wbest.data(), wj.data());
+      } else {
+        for (int jx = 0; jx < b.ncx; ++jx) max_into(emax.data() + jx * npx + ia, w, wbest.data());
       }
-      for (int iy = i0; iy < i1; ++iy) {
-        const size_t cy = static_cast<size_t>(ay.cls[static_cast<size_t>(iy)]);
-        std::fill(emax.begin(), emax.end(), 0.0);
-        if (Track) std::fill(jbest.begin(), jbest.end(), 0.0);
-        for (int jy = 0; jy < Lf; ++jy) {
-          const size_t f = static_cast<size_t>(jy) * static_cast<size_t>(count) +
-                           static_cast<size_t>((iy - i0) * nsel);
-          const size_t q = (cy * static_cast<size_t>(Lf) + static_cast<size_t>(jy)) *
-                           static_cast<size_t>(b.ncols);
-          for (int k = 0; k < runs; ++k) {
-            const size_t qk = q + static_cast<size_t>(k * npx + ia);
-            const size_t fk = f + static_cast<size_t>(k * run_len);
-            if (!Track && b.real)
-              energies_re_max(F + fk, b.qa.data() + qk, run_len, emax.data() + k * run_len);
-            else if (!Track)
-              energies_max(F + 2 * fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk,
-                           run_len, emax.data() + k * run_len);
-            else if (b.real)
-              energies_re(F + fk, b.qa.data() + qk, run_len, jy, emax.data() + k * run_len,
-                          jbest.data() + k * run_len);
-            else
-              energies(F + 2 * fk, b.qa.data() + qk, b.qb.data() + qk, b.qc.data() + qk, run_len,
-                       jy, emax.data() + k * run_len, jbest.data() + k * run_len);
-          }
-        }
-        // Best over kx per window (an exact tie keeps the lower kx).
-        std::fill(wbest.begin(), wbest.end(), 0.0);
-        if (Track) {
-          std::fill(wj.begin(), wj.end(), 0.0);
-          for (int jx = 0; jx < b.ncx; ++jx)
-            best_of(emax.data() + jx * w, jbest.data() + jx * w, b.ncx, jx, w, wbest.data(),
-                    wj.data());
-        } else {
-          for (int jx = 0; jx < b.ncx; ++jx) max_into(emax.data() + jx * w, w, wbest.data());
-        }
-        for (int t = 0; t < w; ++t) {
-          const size_t wi = static_cast<size_t>(iy * npx + ia + t);
-          s.bestE[wi] = wbest[static_cast<size_t>(t)];
-          if (Track) s.bestJ[wi] = static_cast<int>(wj[static_cast<size_t>(t)]);
-        }
+      for (int t = 0; t < w; ++t) {
+        const size_t wi = static_cast<size_t>(iy * npx + ia + t);
+        s.bestE[wi] = wbest[static_cast<size_t>(t)];
+        if (Track) s.bestJ[wi] = static_cast<int>(wj[static_cast<size_t>(t)]);
       }
     }
     for (int iy = ya; iy < yb; ++iy) {
@@ -658,7 +765,7 @@ Mp2D::Mp2D(const Eigen::VectorXd& signal, int rows, int cols, const MpDictionary
   impl_->cols = cols;
   impl_->lay = layout_for(rows, cols, dict);
   impl_->r = signal;
-  impl_->init();
+  impl_->acquire();
   impl_->all();
 }
 Mp2D::~Mp2D() = default;
@@ -747,8 +854,8 @@ Mp2DMatch Mp2D::match() const {
   const double* g = ay.g.data() + uy * static_cast<size_t>(ay.L);
   cd X = 0;
   for (int m = ay.m0[uy]; m < ay.m1[uy]; ++m) {
-    const size_t row = static_cast<size_t>(ay.o0[uy] + m) * static_cast<size_t>(b.ncols) + c;
-    const cd a = b.real ? cd(I.st[bb].A[row]) : cd(I.st[bb].A[2 * row], I.st[bb].A[2 * row + 1]);
+    const size_t row = static_cast<size_t>(ay.o0[uy] + m + b.top) * static_cast<size_t>(b.ncs) + c;
+    const cd a = b.real ? cd(I.st[bb].Are[row]) : cd(I.st[bb].Are[row], I.st[bb].Aim[row]);
     X += g[m] * a * std::polar(1.0, -2 * kPi * double((jy * m) % ay.Lf) / ay.Lf);
   }
   const int cx = ax.cls[static_cast<size_t>(ix)], cy = ay.cls[uy];
@@ -818,7 +925,7 @@ void Mp2D::subtract(const Rect& rc, const double* delta) {
     for (int x = x0; x < x1; ++x) {
       const double v = I.r(y * I.cols + x) - delta[(y - rc.y0) * rc.w + (x - rc.x0)];
       I.r(y * I.cols + x) = v;
-      I.rT[static_cast<size_t>(x) * I.rs + static_cast<size_t>(y)] = v;
+      I.rt(x, y) = v;
     }
   // Only the changed rows' x transforms at the positions whose window overlaps the rectangle,
   // then those columns' y transforms at the window rows that overlap it. (Sharing the blocks of
