@@ -168,6 +168,19 @@ def main():
         i2 = cx.get(f"BM_Mp1dFirstTermThreads<true>/{side}/2/process_time/real_time:real")
         P(f"| {side}x{side} | {us(cx[f'BM_Mp1dFirstTerm/{side}'])} | {us(cx.get(t2 + ':real'))} | {us(cx.get(t2))} | {us(i1)} | {us(i2)} |")
     P("")
+    P("### mp2d: the first term's latency")
+    P("")
+    P("The same for mp2d (`BM_Mp2dFirstTermThreads`): on one thread the caller runs every block (wall =")
+    P("CPU: the one-core figure); on two, the blocks are shared.")
+    P("")
+    P("| array | 1 thread, back to back: wall | 2 threads, back to back: wall | (process CPU) | after 2 ms idle, 1 thread: wall | after 2 ms idle, 2 threads: wall |")
+    P("|---|---|---|---|---|---|")
+    for side in (64, 128):
+        b = "BM_Mp2dFirstTermThreads"
+        g = lambda idle, n: cx.get(f"{b}<{idle}>/{side}/{n}/process_time/real_time:real")  # noqa: E731
+        c2 = cx.get(f"{b}<false>/{side}/2/process_time/real_time")
+        P(f"| {side}x{side} | {us(g('false', 1))} | {us(g('false', 2))} | {us(c2)} | {us(g('true', 1))} | {us(g('true', 2))} |")
+    P("")
     P("## Messages to reach 20 % and 5 % error (float64 / displayed)")
     P("")
     P("Default options (`pinarray-plan --shape S --size RxC --method ... --report json`), terms = number of")

@@ -88,6 +88,25 @@ static void BM_Mp2dFirstTerm(benchmark::State& st) {
     benchmark::DoNotOptimize(mp.match());
   }
 }
+// mp2d's latency as mp's (BM_Mp1dFirstTermThreads): range(1) threads (1: the caller runs every
+// block, the one-core figure), wall time; Idle: 2 ms without work before each shape.
+template <bool Idle>
+static void BM_Mp2dFirstTermThreads(benchmark::State& st) {
+  const int side = static_cast<int>(st.range(0));
+  const Eigen::VectorXd f = random_shape(side, side);
+  const int threads = pp::mp_threads();
+  pp::set_mp_threads(static_cast<int>(st.range(1)));
+  for (auto _ : st) {
+    if (Idle) {
+      st.PauseTiming();
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      st.ResumeTiming();
+    }
+    pp::Mp2D mp(f, side, side);
+    benchmark::DoNotOptimize(mp.match());
+  }
+  pp::set_mp_threads(threads);
+}
 // Per-term cost after the first: the engine is built once outside the timing loop.
 template <bool TwoD, bool Pursuit>
 static void BM_MpNextTerm(benchmark::State& st) {
@@ -139,6 +158,20 @@ BENCHMARK(BM_Mp2dFirstTerm)
     ->Arg(4)
     ->Arg(64)
     ->Arg(128)
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_Mp2dFirstTermThreads, false)
+    ->Args({64, 1})
+    ->Args({64, 2})
+    ->Args({128, 1})
+    ->Args({128, 2})
+    ->UseRealTime()
+    ->MeasureProcessCPUTime()
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_Mp2dFirstTermThreads, true)
+    ->Args({64, 1})
+    ->Args({64, 2})
+    ->UseRealTime()
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_MpNextTerm, false, false)
