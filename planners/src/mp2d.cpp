@@ -7,12 +7,13 @@
 // at each y position. Both fold the window onto Lf bins by the index inside it and take an FFT
 // of length Lf in SIMD registers, four rows (x) or four columns (y) at a time; the y kernel
 // turns its bins into energies and keeps their maximum before anything is stored, so a
-// recomputation writes A and one energy per window and nothing else (FFTW batches through
-// memory, gathered back into A, cost twice as much: 190 -> ~100 us for a 64x64 first term on one
-// core). The energy of the best phase is a quadratic form of the correlation whose coefficients
-// (the Gram inverse, exact) depend only on the window's clipping class and the bins, tabulated
-// once per size. After an atom, only the changed rows' x transforms at the positions whose window
-// meets it are redone, then those columns' y transforms at the window rows that meet it.
+// recomputation writes A and one energy per window and nothing else (with FFTW batches through
+// memory, gathered back into A, a 64x64 first term took 190 us on one core; ~118 us now, the
+// arrays reused between engines included). The energy of the best phase is a quadratic form of the
+// correlation whose coefficients (the Gram inverse, exact) depend only on the window's clipping
+// class and the bins, tabulated once per size. After an atom, only the changed rows' x transforms
+// at the positions whose window meets it are redone, then those columns' y transforms at the window
+// rows that meet it.
 //
 // The dictionary (MpDictionary's 2-D defaults): positions one scale apart (hop_2d 1) and bins
 // 1 / (2 s) (bins_2d 2, no 8-bin floor). The one before (positions half a scale apart, at least 8
