@@ -785,49 +785,84 @@ long Mp2D::atoms() const {
   return n;
 }
 
-Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const {
-  // The least squares of the residual on span{e cos(2 pi th), e sin(2 pi th)} over the atom's
-  // support, th = kx x + ky y: the sums are separable, sum_y gy w_y sum_x gx w_x r(y, x) with
-  // w = e^{-2 pi i th}, and the Gram matrix from sum g^2 and sum g^2 e^{4 pi i th} per axis; an
-  // exponential and a sincos per row and column instead of per module (the pursuit step calls
-  // this ~100 times per atom).
-  const Rect rc = gabor2d_rect(s, px, py, impl_->rows, impl_->cols);
-  thread_local std::vector<cd> wx, wy;
-  wx.resize(static_cast<size_t>(rc.w));
-  wy.resize(static_cast<size_t>(rc.h));
-  double sx = 0, sy = 0;
-  cd zx = 0, zy = 0;
-  for (int i = 0; i < rc.w; ++i) {
-    const int x = rc.x0 + i;
-    const double g = gauss_pi(x - px, s);
-    const cd e = std::polar(1.0, -2 * kPi * kx * x);
-    wx[static_cast<size_t>(i)] = g * e;
-    sx += g * g;
-    zx += g * g * std::conj(e * e);
+namespace {
+
+// One axis of a 2-D atom over its support [o, o + n) (gabor2d_rect's): w_i = g(x - p)
+// e^{-2 pi i k x} at x = o + i, and the Gram sums S = sum g^2, Z = sum g^2 e^{4 pi i k x}.
+struct AxisFit {
+  int o = 0, n = 0;
+  std::vector<cd> w;
+  double S = 0;
+  cd Z = 0;
+  void set(double s, double p, double k, int o0, int n0) {
+    o = o0;
+    n = n0;
+    w.resize(static_cast<size_t>(n));
+    S = 0;
+    Z = 0;
+    // The carrier by rotation and the envelope by its ratio recurrence (g(d + 1) = g(d) q,
+    // q *= e^{-2c}), re-seeded every 32 modules: a sincos and an exp per module were a third of
+    // a pursuit term; the recurrences drift by an ulp or so per step. The cut is gauss_pi's.
+    const bool fin = s < kInf;
+    const double c = fin ? kPi / (s * s) : 0.0, c2 = std::exp(-2 * c);
+    const cd step = std::polar(1.0, -2 * kPi * k);
+    cd e = 0;
+    double gr = 0, q = 0;
+    for (int i = 0; i < n; ++i) {
+      const int x = o + i;
+      const double d = x - p;
+      if (i % 32 == 0) {
+        e = std::polar(1.0, -2 * kPi * k * x);
+        gr = std::exp(-c * d * d);
+        q = std::exp(-c * (2 * d + 1));
+      } else {
+        e *= step;
+      }
+      const double g = !fin ? 1.0 : 1.7724538509055159 * std::abs(d) / s >= 4.0 ? 0.0 : gr;
+      gr *= q;
+      q *= c2;
+      w[static_cast<size_t>(i)] = g * e;
+      S += g * g;
+      Z += g * g * std::conj(e * e);
+    }
   }
-  for (int j = 0; j < rc.h; ++j) {
-    const int y = rc.y0 + j;
-    const double g = gauss_pi(y - py, s);
-    const cd e = std::polar(1.0, -2 * kPi * ky * y);
-    wy[static_cast<size_t>(j)] = g * e;
-    sy += g * g;
-    zy += g * g * std::conj(e * e);
-  }
-  cd X = 0;
-  for (int j = 0; j < rc.h; ++j) {
-    const double* row = impl_->r.data() + (rc.y0 + j) * impl_->cols + rc.x0;
-    cd t = 0;
-    for (int i = 0; i < rc.w; ++i) t += wx[static_cast<size_t>(i)] * row[i];
-    X += wy[static_cast<size_t>(j)] * t;
-  }
-  const double S0 = sx * sy;
-  const cd Z = zx * zy;
+};
+
+// The least squares of the residual on span{e cos(2 pi th), e sin(2 pi th)}, from the atom's
+// correlation X = sum e^{-2 pi i th} g r and both axes' Gram sums.
+Mp2DMatch fit_from(const AxisFit& fx, const AxisFit& fy, cd X, double s, double px, double py,
+                   double kx, double ky) {
+  const double S0 = fx.S * fy.S;
+  const cd Z = fx.Z * fy.Z;
   const PhaseFit f = solve_phase(X.real(), -X.imag(), 0.5 * (S0 + Z.real()), 0.5 * (S0 - Z.real()),
                                  0.5 * Z.imag());
   Mp2DMatch m;
   m.atom = {f.a, s, px, py, kx, ky, f.phi};
   m.energy = f.energy;
   return m;
+}
+
+// sum_i fx.w[i] r(y, fx.o + i): the atom's x sum along row y.
+cd row_sum(const AxisFit& fx, const double* r, int cols, int y) {
+  const double* row = r + static_cast<size_t>(y) * static_cast<size_t>(cols) + fx.o;
+  cd t = 0;
+  for (int i = 0; i < fx.n; ++i) t += fx.w[static_cast<size_t>(i)] * row[i];
+  return t;
+}
+
+}  // namespace
+
+Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const {
+  // The sums are separable, sum_y wy sum_x wx r(y, x): an exponential and a sincos per row and
+  // column instead of per module.
+  const Rect rc = gabor2d_rect(s, px, py, impl_->rows, impl_->cols);
+  thread_local AxisFit fx, fy;
+  fx.set(s, px, kx, rc.x0, rc.w);
+  fy.set(s, py, ky, rc.y0, rc.h);
+  cd X = 0;
+  for (int j = 0; j < rc.h; ++j)
+    X += fy.w[static_cast<size_t>(j)] * row_sum(fx, impl_->r.data(), impl_->cols, rc.y0 + j);
+  return fit_from(fx, fy, X, s, px, py, kx, ky);
 }
 
 Mp2DMatch Mp2D::match() const {
@@ -877,15 +912,56 @@ Mp2DMatch Mp2D::match() const {
 Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
   Mp2DMatch best = m0;
   if (best.energy <= 0) return best;
+  const int R = impl_->rows, C = impl_->cols;
+  const double* r = impl_->r.data();
   const bool env = best.atom.s < kInf;
   double dp = env ? std::max(0.5, 0.25 * best.atom.s) : 0.0;
-  double dk = env ? 0.25 / std::max(1.0, best.atom.s) : 0.5 / std::max(impl_->rows, impl_->cols);
+  double dk = env ? 0.25 / std::max(1.0, best.atom.s) : 0.5 / std::max(R, C);
   double dls = env ? 0.5 : 0.0;
   // Near kx, ky = 1/2 a narrow atom's cosine and sine parts are almost collinear, and the least
   // squares fit reaches a little more energy with an amplitude no frame can carry (A is at most
   // 32767 / 16384 strokes): the quantized plan then repeats a clamped, useless frame. The pursuit
   // keeps to amplitudes a frame can send.
   const double amax = std::max(best.atom.a, 32767.0 / kAmpPerStroke);
+  // A trial moves one coordinate, so one axis' factors stay the best's: the residual's sums
+  // along that axis with them are kept (T[y] = sum_x bx.w r(y, x) for the y moves, U[x] =
+  // sum_y by.w r(y, x) for the x moves), and a trial costs one axis' length instead of the
+  // atom's area. The y moves sum as fit() does, so their energies are fit()'s exactly; the x
+  // moves sum the other way round (rounding apart the same).
+  thread_local AxisFit bx, by, fx, fy;
+  thread_local std::vector<cd> T, U;
+  thread_local std::vector<char> hT, hU;
+  T.resize(static_cast<size_t>(R));
+  U.resize(static_cast<size_t>(C));
+  hT.assign(static_cast<size_t>(R), 0);
+  hU.assign(static_cast<size_t>(C), 0);
+  auto set_x = [&](const Gabor2D& g, AxisFit& f) {
+    const Rect rc = gabor2d_rect(g.s, g.px, g.py, R, C);
+    f.set(g.s, g.px, g.kx, rc.x0, rc.w);
+  };
+  auto set_y = [&](const Gabor2D& g, AxisFit& f) {
+    const Rect rc = gabor2d_rect(g.s, g.px, g.py, R, C);
+    f.set(g.s, g.py, g.ky, rc.y0, rc.h);
+  };
+  set_x(best.atom, bx);
+  set_y(best.atom, by);
+  auto row = [&](int y) {
+    if (!hT[static_cast<size_t>(y)]) {
+      T[static_cast<size_t>(y)] = row_sum(bx, r, C, y);
+      hT[static_cast<size_t>(y)] = 1;
+    }
+    return T[static_cast<size_t>(y)];
+  };
+  auto col = [&](int x) {
+    if (!hU[static_cast<size_t>(x)]) {
+      cd u = 0;
+      for (int j = 0; j < by.n; ++j)
+        u += by.w[static_cast<size_t>(j)] * r[static_cast<size_t>(by.o + j) * C + x];
+      U[static_cast<size_t>(x)] = u;
+      hU[static_cast<size_t>(x)] = 1;
+    }
+    return U[static_cast<size_t>(x)];
+  };
   for (int round = 0; round < 4; ++round) {
     bool improved = true;
     for (int it = 0; improved && it < 3; ++it) {
@@ -894,18 +970,39 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
         if (!env && (c == 0 || c == 1 || c == 4)) continue;
         for (int sg : {-1, 1}) {
           Gabor2D g = best.atom;
-          if (c == 0) g.px = std::clamp(g.px + sg * dp, 0.0, impl_->cols - 1.0);
-          if (c == 1) g.py = std::clamp(g.py + sg * dp, 0.0, impl_->rows - 1.0);
+          if (c == 0) g.px = std::clamp(g.px + sg * dp, 0.0, C - 1.0);
+          if (c == 1) g.py = std::clamp(g.py + sg * dp, 0.0, R - 1.0);
           if (c == 2) g.kx = std::clamp(g.kx + sg * dk, 0.0, 0.5);
           if (c == 3) g.ky = std::clamp(g.ky + sg * dk, -0.5, 0.5);
           if (c == 4) {
             g.s *= std::exp2(sg * dls);
             if (g.s < 0.45 || g.s > 100.0) continue;
           }
-          const Mp2DMatch t = fit(g.s, g.px, g.py, g.kx, g.ky);
+          Mp2DMatch t;
+          cd X = 0;
+          if (c == 0 || c == 2) {
+            set_x(g, fx);
+            for (int i = 0; i < fx.n; ++i) X += fx.w[static_cast<size_t>(i)] * col(fx.o + i);
+            t = fit_from(fx, by, X, g.s, g.px, g.py, g.kx, g.ky);
+          } else if (c == 1 || c == 3) {
+            set_y(g, fy);
+            for (int j = 0; j < fy.n; ++j) X += fy.w[static_cast<size_t>(j)] * row(fy.o + j);
+            t = fit_from(bx, fy, X, g.s, g.px, g.py, g.kx, g.ky);
+          } else {
+            t = fit(g.s, g.px, g.py, g.kx, g.ky);
+          }
           if (t.energy > best.energy * (1 + 1e-12) && t.atom.a <= amax) {
             best = t;
             improved = true;
+            // The moved axis' factors become the best's; the sums made with them are stale.
+            if (c == 0 || c == 2 || c == 4) {
+              set_x(best.atom, bx);
+              std::fill(hT.begin(), hT.end(), 0);
+            }
+            if (c == 1 || c == 3 || c == 4) {
+              set_y(best.atom, by);
+              std::fill(hU.begin(), hU.end(), 0);
+            }
           }
         }
       }
