@@ -197,7 +197,9 @@ BENCHMARK_TEMPLATE(BM_MpNextTerm, true, true)
     ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMicrosecond);
 
-// A whole quantized plan (both runs, every frame checked, pa_eval at every touched module).
+// A whole quantized plan (both runs, every frame checked, pa_eval at every touched module); the
+// float and the quantized run go on two threads when the pool has them: wall time and the
+// process's CPU time.
 static void BM_PlanQuantized(benchmark::State& st) {
   const int side = static_cast<int>(st.range(0));
   const auto m = static_cast<pp::Method>(st.range(1));
@@ -212,7 +214,10 @@ BENCHMARK(BM_PlanQuantized)
     ->Args({4, static_cast<int>(pp::Method::Mp), 16})
     ->Args({4, static_cast<int>(pp::Method::Mp2d), 16})
     ->Args({64, static_cast<int>(pp::Method::Mp), 200})
+    ->Args({64, static_cast<int>(pp::Method::Mp2d), 200})
     ->Args({64, static_cast<int>(pp::Method::Dct2d), 200})
+    ->UseRealTime()
+    ->MeasureProcessCPUTime()
     ->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

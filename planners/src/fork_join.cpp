@@ -15,6 +15,10 @@ namespace pinarray::planners::detail {
 
 namespace {
 
+// Set on a thread while it runs a run's tasks (the caller in drain(), the workers always): a
+// fork_join from inside a task runs its tasks itself (the run_mu_ it would try is its own run's).
+thread_local bool t_in_run = false;
+
 class Pool {
  public:
   static Pool& get() {
@@ -26,6 +30,10 @@ class Pool {
 
   void run(int n, const std::function<void(int)>& task) {
     const int want = std::min(threads(), n);
+    if (t_in_run) {
+      for (int i = 0; i < n; ++i) task(i);
+      return;
+    }
     std::unique_lock<std::mutex> busy(run_mu_, std::try_to_lock);
     if (want <= 1 || !busy.owns_lock()) {
       for (int i = 0; i < n; ++i) task(i);
@@ -42,7 +50,9 @@ class Pool {
       generation_.fetch_add(1, std::memory_order_release);
     }
     cv_.notify_all();
+    t_in_run = true;
     drain();
+    t_in_run = false;
     // Out of tasks: close the run (a helper that has not joined yet never will; waiting for a
     // sleeping thread to wake would cost more than its share), then wait for those that joined
     // to finish their last task.
@@ -81,6 +91,7 @@ class Pool {
     return false;
   }
   void work(int id) {
+    t_in_run = true;
     unsigned long seen = 0;
     for (;;) {
       // Spin briefly for the next run (back-to-back recomputations), then sleep.

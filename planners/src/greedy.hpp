@@ -2,9 +2,12 @@
 // and once quantized against the modules' evaluation), with each method's parts in an engine.
 #pragma once
 
-#include <cmath>    // std::sqrt
-#include <cstdint>  // int32_t
-#include <vector>   // std::vector
+#include <cmath>      // std::sqrt
+#include <cstdint>    // int32_t
+#include <exception>  // std::exception_ptr, std::current_exception, std::rethrow_exception
+#include <vector>     // std::vector
+
+#include "fork_join.hpp"  // fork_join
 
 #include "internal.hpp"                 // Plan, QuantRun, ErrorTrack, term_budget, align_curves
 #include "pinarray/planners/gabor.hpp"  // Rect
@@ -70,10 +73,10 @@ template <class Engine>
 void greedy_plan(const Shape& s, const Options& o, Plan& p) {
   const int N = s.size();
   const int budget = term_budget(s, o);
-  std::vector<double> d;
 
   // Float64 run: the paper's dashed line (its own atoms, no quantization).
-  {
+  auto float_run = [&] {
+    std::vector<double> d;
     Engine e(s);
     ErrorTrack ef(s.f);
     p.errors.assign(1, ef.rel());
@@ -92,35 +95,56 @@ void greedy_plan(const Shape& s, const Options& o, Plan& p) {
       p.errors.push_back(ef.f2 > 0 ? e.residual().norm() / std::sqrt(ef.f2) : 0.0);
       p.float_terms.push_back(e.term(m));
     }
-  }
+  };
 
   // Quantized run: the residual is what the modules will show, so every term also corrects the
   // rounding of the earlier ones.
-  QuantRun q(s, p);
-  Engine e(s);
-  ErrorTrack eq(s.f);
-  std::vector<int32_t> c;
-  for (int k = 0; k < budget && !q.done(o); ++k) {
-    auto m = e.match();
-    if (o.pursuit) m = e.refine(m);
-    if (Engine::energy(m) <= 0) break;
-    pa_msg msg;
-    Support sp;
-    if (!e.quantize(m, q, msg, sp, c)) break;
-    d.resize(sp.size());
-    sp.each([&](size_t i, int n) {
-      d[i] = c[i] / double(PA_HU_PER_STROKE);
-      const double old = e.residual()(n);
-      eq.change(old, old - d[i]);
-    });
-    e.subtract(sp, d.data());
-    const double rel = eq.f2 > 0 ? e.residual().norm() / std::sqrt(eq.f2) : 0.0;
-    if (sp.is_rect)
-      q.push_rect(msg, sp.rc.x0, sp.rc.y0, sp.rc.w, sp.rc.h, c, rel);
-    else
-      q.push_range(msg, sp.n0, c, rel);
-  }
-  p.displayed_hu = q.pred.acc();
+  auto quantized_run = [&] {
+    std::vector<double> d;
+    QuantRun q(s, p);
+    Engine e(s);
+    ErrorTrack eq(s.f);
+    std::vector<int32_t> c;
+    for (int k = 0; k < budget && !q.done(o); ++k) {
+      auto m = e.match();
+      if (o.pursuit) m = e.refine(m);
+      if (Engine::energy(m) <= 0) break;
+      pa_msg msg;
+      Support sp;
+      if (!e.quantize(m, q, msg, sp, c)) break;
+      d.resize(sp.size());
+      sp.each([&](size_t i, int n) {
+        d[i] = c[i] / double(PA_HU_PER_STROKE);
+        const double old = e.residual()(n);
+        eq.change(old, old - d[i]);
+      });
+      e.subtract(sp, d.data());
+      const double rel = eq.f2 > 0 ? e.residual().norm() / std::sqrt(eq.f2) : 0.0;
+      if (sp.is_rect)
+        q.push_rect(msg, sp.rc.x0, sp.rc.y0, sp.rc.w, sp.rc.h, c, rel);
+      else
+        q.push_range(msg, sp.n0, c, rel);
+    }
+    p.displayed_hu = q.pred.acc();
+  };
+
+  // The runs are independent (they fill different members of p): on two threads when the pool
+  // has them, so a plan takes the longer run's time, not the sum (their engines' recomputations
+  // then run on their own thread). The quantized run goes first: it is the longer one and the
+  // one whose frames are sent. A task must not throw through fork_join: errors are carried out.
+  std::exception_ptr err[2];
+  fork_join(2, [&](int i) {
+    try {
+      if (i == 0)
+        quantized_run();
+      else
+        float_run();
+    } catch (...) {
+      err[i] = std::current_exception();
+    }
+  });
+  for (const auto& x : err)
+    if (x) std::rethrow_exception(x);
   align_curves(p);
 }
 
