@@ -1,5 +1,5 @@
 /* Fixed-point evaluation of every broadcast term form at one module (shared host/AVR code). */
-#include "pinarray/term_eval.h" /* pa_geom, pa_eval, pa_eval_data, pa_cos_q15, pa_gauss_q15 */
+#include "pinarray/term_eval.h" /* pa_geom, pa_eval, pa_eval_data, pa_amp_scale, pa_cos_q15 */
 #include "term_tables.h"        /* pa_cos_table, pa_gauss_table, PA_ROM_I16 */
 
 /* floor(num * 2^32 / den + 1/2) mod 2^32 for num < den <= 2^24, by long division: the AVR has
@@ -695,3 +695,13 @@ int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
   }
   return pa_eval_data(g, (uint8_t)(t->kind - PA_K_T_DCT1D + 1u), d);
 }
+
+#ifndef __AVR__
+/* Every term but the wave ends in pa_amp_cos(a, c, w) = floor((a c 2^w + 2^12) / 2^13), and
+ * its value at a = 2^13 is r = c 2^w exactly, so the scaling needs neither c nor w (64 bits:
+ * |a c 2^w| reaches 2^32; floor division spelled out, as >> of a negative value is not C99's). */
+int32_t pa_amp_scale(int16_t a, int32_t r) {
+  const int64_t v = (int64_t)a * r + 4096;
+  return (int32_t)(v >= 0 ? v / 8192 : -((-v + 8191) / 8192));
+}
+#endif

@@ -7,6 +7,8 @@
 #include <stdexcept>  // std::logic_error
 #include <string>     // std::to_string
 
+#include "pinarray/term_eval.h"  // pa_amp_scale, PA_AMP_UNIT
+
 namespace pinarray::planners {
 
 pa_msg make_msg(uint8_t kind) {
@@ -99,10 +101,28 @@ static double sse(const std::vector<double>& r, const std::vector<int32_t>& c) {
 void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
                    const EvalFn& eval, std::vector<int32_t>& contrib) {
   // The contribution is linear in the amplitude up to the modules' rounding: a least-squares
-  // start from the unit-stroke basis, then the exact search over neighbouring raw values.
-  m.f[amp_field] = kAmpPerStroke;
-  std::vector<int32_t> b;
-  eval(m, b);
+  // start from the unit-stroke basis, then the exact search over neighbouring raw values. Every
+  // kind but the wave ends in the modules' rounding of A times a value independent of A, so the
+  // term is evaluated once, at A = PA_AMP_UNIT, and each amplitude tried is that scaled
+  // (pa_amp_scale: the modules' value, tested), not evaluated again at every module (the
+  // evaluations were most of a quantized mp2d plan).
+  const bool scalable = m.kind != PA_K_T_WAVE;
+  thread_local std::vector<int32_t> unit, b, c;
+  if (scalable) {
+    m.f[amp_field] = PA_AMP_UNIT;
+    eval(m, unit);
+  }
+  auto value = [&](int32_t a, std::vector<int32_t>& out) {
+    if (!scalable) {
+      m.f[amp_field] = a;
+      eval(m, out);
+      return;
+    }
+    out.resize(unit.size());
+    for (size_t i = 0; i < unit.size(); ++i)
+      out[i] = pa_amp_scale(static_cast<int16_t>(a), unit[i]);
+  };
+  value(kAmpPerStroke, b);
   double rb = 0.0, bb = 0.0;
   for (size_t i = 0; i < b.size(); ++i) {
     rb += residual_hu[i] * b[i];
@@ -115,16 +135,13 @@ void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual
   }
   int32_t a =
       static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * rb / bb), -32768.0, 32767.0));
-  m.f[amp_field] = a;
-  eval(m, contrib);
+  value(a, contrib);
   double best = sse(residual_hu, contrib);
-  std::vector<int32_t> c;
   for (int dir : {-1, 1}) {
     for (int step = 1; step <= 8; ++step) {
       const int32_t cand = a + dir * step;
       if (cand < -32768 || cand > 32767) break;
-      m.f[amp_field] = cand;
-      eval(m, c);
+      value(cand, c);
       const double e = sse(residual_hu, c);
       if (e < best) {
         best = e;

@@ -5,9 +5,10 @@
 #include <cmath>      // std::fabs
 #include <cstdio>     // std::printf
 #include <random>     // std::mt19937_64, std::uniform_int_distribution
+#include <utility>    // std::pair
 #include <vector>     // std::vector
 
-#include "pinarray/term_eval.h"  // pa_eval, pa_geom_init, pa_cos_q15, pa_gauss_q15
+#include "pinarray/term_eval.h"  // pa_eval, pa_geom_init, pa_amp_scale, pa_cos_q15, pa_gauss_q15
 #include "reference_eval.hpp"    // reference_eval
 #include "random_term.hpp"       // testing_pa::random_term
 
@@ -131,6 +132,45 @@ TEST(TermEvalGeometry, RejectsModulesOutsideTheArray) {
   EXPECT_EQ(0, pa_geom_init(&g, 255, 255, 256, 256));
   EXPECT_EQ(65535u, g.n);
   EXPECT_EQ(65536u, g.n_total);
+}
+
+// The planners evaluate a term once at A = PA_AMP_UNIT and scale that for every amplitude they
+// try (pa_amp_scale): it must be what the modules compute at that amplitude, every kind but the
+// wave, at every module, for every amplitude edge and random ones.
+TEST(TermEvalAmplitude, ScalingTheUnitValueIsTheModulesValueAtEveryAmplitude) {
+  std::mt19937_64 rng(11);
+  const std::pair<uint8_t, int> kinds[] = {{PA_K_T_DCT1D, PA_T_DCT1D_A},
+                                           {PA_K_T_DCT2D, PA_T_DCT2D_A},
+                                           {PA_K_T_GABOR1D, PA_T_GABOR1D_A},
+                                           {PA_K_T_GABOR2D, PA_T_GABOR2D_A},
+                                           {PA_K_T_RBF, PA_T_RBF_A}};
+  const struct { int cols, rows; } sizes[] = {{4, 4}, {16, 16}, {7, 9}, {64, 64}};
+  std::uniform_int_distribution<int> amp(-32768, 32767);
+  long checked = 0, nonzero = 0;
+  for (const auto& k : kinds)
+    for (const auto& sz : sizes)
+      for (int t = 0; t < 60; ++t) {
+        pa_msg m = random_term(k.first, rng);
+        std::vector<int16_t> as = {-32768, -32767, -1, 0, 1, 8191, 8192, 16384, 32767};
+        for (int i = 0; i < 12; ++i) as.push_back(static_cast<int16_t>(amp(rng)));
+        std::uniform_int_distribution<int> ux(0, sz.cols - 1), uy(0, sz.rows - 1);
+        for (int j = 0; j < 24; ++j) {
+          pa_geom g;
+          ASSERT_EQ(0,
+                    pa_geom_init(&g, static_cast<uint8_t>(ux(rng)), static_cast<uint8_t>(uy(rng)),
+                                 static_cast<uint16_t>(sz.cols), static_cast<uint16_t>(sz.rows)));
+          m.f[k.second] = PA_AMP_UNIT;
+          const int32_t r = pa_eval(&g, &m);
+          for (int16_t a : as) {
+            m.f[k.second] = a;
+            const int32_t want = pa_eval(&g, &m);
+            ASSERT_EQ(want, pa_amp_scale(a, r)) << pa_kind_name(m.kind) << " A=" << a << " r=" << r;
+            ++checked;
+            nonzero += want != 0;
+          }
+        }
+      }
+  EXPECT_GT(nonzero, checked / 4);  // the terms were not all zero where evaluated
 }
 
 TEST(TermEvalKinds, NonTermsContributeNothing) {

@@ -48,6 +48,15 @@ int32_t pa_eval(const pa_geom* g, const pa_msg* term);
  * pa_eval(g, m) for m = pa_decode(frame) (tested over random frames). */
 int32_t pa_eval_data(const pa_geom* g, uint8_t form, const uint8_t* data);
 
+#ifndef __AVR__
+/* Host only (the planners' amplitude search). For every term kind but the wave the value at
+ * amplitude A is floor((A r + 2^12) / 2^13), r the value at A = PA_AMP_UNIT = 2^13 (exact
+ * there): pa_amp_scale(A, r), so a term is evaluated once for all the amplitudes tried. Equal to
+ * pa_eval with the amplitude field set to A (tested over random terms, modules, amplitudes). */
+#define PA_AMP_UNIT 8192
+int32_t pa_amp_scale(int16_t a, int32_t r);
+#endif
+
 /* Fixed-point primitives, exposed for tests and benchmarks. */
 int16_t pa_cos_q15(uint32_t phase); /* cos(2 pi phase / 2^32), Q15 */
 int16_t pa_gauss_q15(uint32_t x);   /* exp(-(x / 65536)^2), Q15; 0 for x >= 4.0 */
