@@ -129,6 +129,9 @@ namespace {
 // Frames per batch FFT: a batch's input and output (at most 32 x 128 samples) stay in L1/L2
 // between the fold, the FFT and the energies; whole-block buffers were written back to memory.
 constexpr int kBatch = 32;
+// Blocks of Lf <= kSmallMax (and frames every hop modules) go eight frames at a time through
+// small_kernel: up to kDftMax by a DFT by definition, above it by an in-register FFT.
+constexpr int kSmallMax = 128, kDftMax = 8;
 
 struct BlockGeo {
   double s = kInf;
@@ -158,6 +161,9 @@ struct BlockGeo {
   // (Mp1D::Impl::small); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where exactly 0).
   bool small = false;
   std::vector<double> dc, ds;
+  // small with Lf > kDftMax: an FFT instead; tw[2 m] = cos(2 pi m / Lf), tw[2 m + 1] = sin(...),
+  // m <= Lf / 4 (every level of the radix-2 split takes its twiddles from this one table).
+  std::vector<double> tw;
   fftw_plan one = nullptr, pairs = nullptr;
 };
 
@@ -274,8 +280,13 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       if (wraps) add_class(n0, true);
       b.cls.push_back(wraps ? ncls++ : 0);
     }
-    b.small = !b.full && b.exact && b.regular && Lf <= 32 && Lf % b.hop == 0;
-    if (b.small)
+    b.small = !b.full && b.exact && b.regular && Lf <= kSmallMax && Lf % b.hop == 0;
+    if (b.small && Lf > kDftMax)
+      for (int m = 0; m <= Lf / 4; ++m) {
+        b.tw.push_back(std::cos(2 * kPi * m / Lf));
+        b.tw.push_back(std::sin(2 * kPi * m / Lf));
+      }
+    if (b.small && Lf <= kDftMax)
       for (int j = 0; j < b.nb; ++j)
         for (int k = 0; k < Lf; ++k) {
           const long jk = (long(j) * k) % Lf;
@@ -432,9 +443,42 @@ __attribute__((always_inline)) inline v8d ld8(const double* p) {
   return v;
 }
 
-// The block's frames eight at a time: the eight folded inputs, their DFTs by definition
-// (Lf x nb products) and the quadratic forms in registers (two v4d per quantity), every operation
-// over the eight frames. Inlined into the callers' clones, so it is compiled once per target.
+// Real DFT X_j = re[j] + i im[j] (j = 0 .. L / 2; im[0] and im[L / 2], zero, are not written)
+// of the L lane vectors x[0], x[S], x[2 S], ...: radix 2, X_j = E_j + W^j O_j from the DFTs of the
+// even and odd samples, and X_{L/2-j} = conj(E_j - W^j O_j) (real input: only half of each
+// sub-DFT is needed). W^j = tw[2 j R] - i tw[2 j R + 1], R = Lf / L. Every operation is over the
+// lanes (eight frames), so there are no shuffles; the recursion is unrolled at compile time.
+template <int L, int S, int R>
+__attribute__((always_inline)) inline void rdft(const v8d* x, const double* tw, v8d* re, v8d* im) {
+  if constexpr (L == 1) {
+    re[0] = x[0];
+  } else if constexpr (L == 2) {
+    re[0] = x[0] + x[S];
+    re[1] = x[0] - x[S];
+  } else {
+    constexpr int Q = L / 4;
+    v8d er[Q + 1], ei[Q + 1], orr[Q + 1], oi[Q + 1];
+    rdft<L / 2, 2 * S, 2 * R>(x, tw, er, ei);
+    rdft<L / 2, 2 * S, 2 * R>(x + S, tw, orr, oi);
+    re[0] = er[0] + orr[0];  // E_0, O_0 real
+    re[2 * Q] = er[0] - orr[0];
+    for (int j = 1; j < Q; ++j) {
+      const double c = tw[2 * j * R], sn = tw[2 * j * R + 1];
+      const v8d tr = c * orr[j] + sn * oi[j], ti = c * oi[j] - sn * orr[j];
+      re[j] = er[j] + tr;
+      im[j] = ei[j] + ti;
+      re[2 * Q - j] = er[j] - tr;
+      im[2 * Q - j] = ti - ei[j];
+    }
+    re[Q] = er[Q];  // E_Q, O_Q real, W^Q = -i
+    im[Q] = -orr[Q];
+  }
+}
+
+// The block's frames eight at a time: the eight folded inputs, their DFTs (by definition, Lf x nb
+// products, up to kDftMax; above it by rdft) and the quadratic forms in registers, every
+// operation over the eight frames. Inlined into the callers' clones, so it is compiled once per
+// target.
 template <int Lf>
 __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const double* Y, int Ml,
                                                         double* bestE) {
@@ -453,25 +497,41 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
       const int tn = k < rem ? T : T - 1;
       for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
     }
-    // cos(2 pi j (Lf - k) / Lf) = cos(2 pi j k / Lf), sin(...) = -sin(...): the DFT over half the
-    // inputs, from P = F_k + F_{Lf-k} and M = F_k - F_{Lf-k}.
-    v8d P[H + 1], M[H > 0 ? H : 1];
-    for (int k = 0; k <= H; ++k) P[k] = (k == 0 || 2 * k == Lf) ? F[k] : F[k] + F[Lf - k];
-    for (int k = 1; k < H; ++k) M[k] = F[k] - F[Lf - k];
     v8d best = {};
-    for (int j = 0; j < nb; ++j) {
-      const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
-                   C = G.C[static_cast<size_t>(j)];
-      v8d u = {}, e;
-      for (int k = 0; k <= H; ++k) u += dc[j * Lf + k] * P[k];
-      if ((2 * j) % Lf == 0) {  // carrier +-1: no sine part
-        e = A * u * u;
-      } else {
-        v8d v = {};
-        for (int k = 1; k < H; ++k) v += ds[j * Lf + k] * M[k];
-        e = A * u * u + B * u * v + C * v * v;
+    if constexpr (Lf > kDftMax) {
+      v8d re[H + 1], im[H + 1];
+      rdft<Lf, 1, 1>(F, G.tw.data(), re, im);
+      // X_j = qu - i qv: e = A qu^2 + B qu qv + C qv^2; bins 0 and Lf / 2 have no sine part.
+      for (int j : {0, H}) {
+        const v8d e = G.A[static_cast<size_t>(j)] * re[j] * re[j];
+        best = e > best ? e : best;
       }
-      best = e > best ? e : best;
+      for (int j = 1; j < H; ++j) {
+        const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
+                     C = G.C[static_cast<size_t>(j)];
+        const v8d e = A * re[j] * re[j] - B * re[j] * im[j] + C * im[j] * im[j];
+        best = e > best ? e : best;
+      }
+    } else {
+      // cos(2 pi j (Lf - k) / Lf) = cos(2 pi j k / Lf), sin(...) = -sin(...): the DFT over half
+      // the inputs, from P = F_k + F_{Lf-k} and M = F_k - F_{Lf-k}.
+      v8d P[H + 1], M[H > 0 ? H : 1];
+      for (int k = 0; k <= H; ++k) P[k] = (k == 0 || 2 * k == Lf) ? F[k] : F[k] + F[Lf - k];
+      for (int k = 1; k < H; ++k) M[k] = F[k] - F[Lf - k];
+      for (int j = 0; j < nb; ++j) {
+        const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
+                     C = G.C[static_cast<size_t>(j)];
+        v8d u = {}, e;
+        for (int k = 0; k <= H; ++k) u += dc[j * Lf + k] * P[k];
+        if ((2 * j) % Lf == 0) {  // carrier +-1: no sine part
+          e = A * u * u;
+        } else {
+          v8d v = {};
+          for (int k = 1; k < H; ++k) v += ds[j * Lf + k] * M[k];
+          e = A * u * u + B * u * v + C * v * v;
+        }
+        best = e > best ? e : best;
+      }
     }
     double out[8];
     __builtin_memcpy(out, &best, sizeof best);
@@ -497,8 +557,14 @@ void small_any(const BlockGeo& G, const double* Y, int Ml, double* bestE) {
     case 16:
       small_kernel<16>(G, Y, Ml, bestE);
       break;
-    default:
+    case 32:
       small_kernel<32>(G, Y, Ml, bestE);
+      break;
+    case 64:
+      small_kernel<64>(G, Y, Ml, bestE);
+      break;
+    default:
+      small_kernel<128>(G, Y, Ml, bestE);
       break;
   }
 }
