@@ -489,10 +489,14 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
   const double* ds = G.ds.data();
   constexpr int H = Lf / 2;
   const int rem = G.Lw - (T - 1) * Lf;  // samples of the window's last run
+  // Where bin k's samples start (the frames' loop would otherwise divide by hop Lf times per
+  // eight frames).
+  const double* yk[Lf];
+  for (int k = 0; k < Lf; ++k) yk[k] = Y + static_cast<size_t>(k % hop) * Ml + k / hop;
   for (int i0 = 0; i0 < nf; i0 += 8) {
     v8d F[Lf];
     for (int k = 0; k < Lf; ++k) {
-      const double* y = Y + static_cast<size_t>(k % hop) * Ml + i0 + k / hop;
+      const double* y = yk[k] + i0;
       F[k] = wp[k] * ld8(y);
       const int tn = k < rem ? T : T - 1;
       for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
