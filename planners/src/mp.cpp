@@ -495,11 +495,23 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
   for (int k = 0; k < Lf; ++k) yk[k] = Y + static_cast<size_t>(k % hop) * Ml + k / hop;
   for (int i0 = 0; i0 < nf; i0 += 8) {
     v8d F[Lf];
-    for (int k = 0; k < Lf; ++k) {
-      const double* y = yk[k] + i0;
-      F[k] = wp[k] * ld8(y);
-      const int tn = k < rem ? T : T - 1;
-      for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
+    const int st = Lf / hop;  // a run of Lf samples further
+    if (T == 3) {             // every scale of the default dictionary: the runs' loop unrolled
+      for (int k = 0; k < rem; ++k) {
+        const double* y = yk[k] + i0;
+        F[k] = wp[k] * ld8(y) + wp[k + Lf] * ld8(y + st) + wp[k + 2 * Lf] * ld8(y + 2 * st);
+      }
+      for (int k = rem; k < Lf; ++k) {
+        const double* y = yk[k] + i0;
+        F[k] = wp[k] * ld8(y) + wp[k + Lf] * ld8(y + st);
+      }
+    } else {
+      for (int k = 0; k < Lf; ++k) {
+        const double* y = yk[k] + i0;
+        F[k] = wp[k] * ld8(y);
+        const int tn = k < rem ? T : T - 1;
+        for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * st);
+      }
     }
     v8d best = {};
     if constexpr (Lf > kDftMax) {
@@ -537,9 +549,13 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
         best = e > best ? e : best;
       }
     }
-    double out[8];
-    __builtin_memcpy(out, &best, sizeof best);
-    std::copy(out, out + std::min(8, nf - i0), bestE + i0);
+    if (nf - i0 >= 8) {
+      __builtin_memcpy(bestE + i0, &best, sizeof best);
+    } else {
+      double out[8];
+      __builtin_memcpy(out, &best, sizeof best);
+      std::copy(out, out + (nf - i0), bestE + i0);
+    }
   }
 }
 
