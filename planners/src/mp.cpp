@@ -2,7 +2,7 @@
 // Mallat & Zhang, with MPTK-style local correlation updates; and the mp planner on top of it.
 #include "pinarray/planners/mp.hpp"
 
-#include <algorithm>  // std::max, std::min, std::fill
+#include <algorithm>  // std::max, std::min, std::fill, std::find_if, std::upper_bound
 #include <cmath>      // std::cos, std::log2
 #include <complex>    // std::complex
 #include <cstring>    // std::memcpy
@@ -132,6 +132,8 @@ constexpr int kBatch = 32;
 // Blocks of Lf <= kSmallMax (and frames every hop modules) go eight frames at a time through
 // small_kernel: up to kDftMax by a DFT by definition, above it by an in-register FFT.
 constexpr int kSmallMax = 128, kDftMax = 8;
+// Frames per chunk of the lazy argmax (a whole number of small_kernel's eight-frame vectors).
+constexpr int kFrameChunk = 32;
 
 struct BlockGeo {
   double s = kInf;
@@ -157,9 +159,12 @@ struct BlockGeo {
   std::vector<int> cls;         // per frame
   std::vector<double> A, B, C;  // class x nb
   std::vector<double> tc, ts;   // direct: nb x Lw taps w_m cos(2 pi j m / Lf), w_m sin(...)
-  // small: frames every hop modules (hop divides Lf and N, Lf <= 32) are evaluated many at a time
-  // (Mp1D::Impl::small); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where exactly 0).
+  // small: frames every hop modules (hop divides Lf and N, Lf <= kSmallMax) are evaluated many at
+  // a time (Mp1D::Impl::small) from the residual split by module mod hop (Layout::splits[split];
+  // -1: hop 1, the residual itself); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where
+  // exactly 0).
   bool small = false;
+  int split = -1;
   std::vector<double> dc, ds;
   // small with Lf > kDftMax: an FFT instead; tw[2 m] = cos(2 pi m / Lf), tw[2 m + 1] = sin(...),
   // m <= Lf / 4 (every level of the radix-2 split takes its twiddles from this one table).
@@ -167,9 +172,21 @@ struct BlockGeo {
   fftw_plan one = nullptr, pairs = nullptr;
 };
 
+// The residual split by module index mod hop: row c holds r(hop q + c), q = -fr .. N / hop + br - 1
+// (wrapping), md = N / hop + fr + br apart. Frames every hop modules, eight to a vector, then load
+// their samples contiguously; a block's own shift (its window's first sample) is only an offset
+// into the rows, so every block of a hop shares one split, and a split of hop 2 H is taken from
+// that of H by stride-2 copies (from = its index; -1: from the residual).
+struct Split {
+  int hop = 1, fr = 0, br = 0, md = 0, from = -1;
+};
+
 struct Layout {
-  int N = 0, pad = 0;  // the residual is kept with its first `pad` samples repeated at the end
+  // the residual is kept with its last `front` samples before it and its first `pad` samples
+  // repeated after it: windows never wrap in it
+  int N = 0, pad = 0, front = 0;
   std::vector<BlockGeo> blocks;
+  std::vector<Split> splits;  // by increasing hop, all > 1
 };
 
 std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
@@ -306,6 +323,37 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
     b.one = cached_r2c(Lf, 1);
     L->blocks.push_back(std::move(b));
   }
+  // A small block reads samples n0 - h + m (m < T Lf) of eight frames ahead (kernel_rows).
+  for (BlockGeo& b : L->blocks) {
+    if (!b.small) continue;
+    const int fr = (b.h + b.hop - 1) / b.hop, br = b.T * b.Lf / b.hop + 8;
+    if (b.hop == 1) {
+      L->front = std::max(L->front, fr);
+      L->pad = std::max(L->pad, br);
+      continue;
+    }
+    auto it = std::find_if(L->splits.begin(), L->splits.end(),
+                           [&](const Split& sp) { return sp.hop == b.hop; });
+    if (it == L->splits.end()) {
+      Split sp;
+      sp.hop = b.hop;
+      it = L->splits.insert(
+          std::upper_bound(L->splits.begin(), L->splits.end(), sp,
+                           [](const Split& x, const Split& y) { return x.hop < y.hop; }),
+          sp);
+    }
+    it->fr = std::max(it->fr, fr);
+    it->br = std::max(it->br, br);
+  }
+  for (size_t k = 0; k < L->splits.size(); ++k) {
+    Split& sp = L->splits[k];
+    sp.md = N / sp.hop + sp.fr + sp.br;
+    for (size_t c = 0; c < k; ++c)
+      if (2 * L->splits[c].hop == sp.hop) sp.from = static_cast<int>(c);
+  }
+  for (BlockGeo& b : L->blocks)
+    for (size_t k = 0; k < L->splits.size(); ++k)
+      if (b.small && L->splits[k].hop == b.hop) b.split = static_cast<int>(k);
   return L;
 }
 
@@ -353,19 +401,40 @@ inline double max_of(const double* e, int n) {
 
 }  // namespace
 
+// Per-frame and per-chunk energies, left uninitialised: a recomputation writes every one (zeroing
+// the 64x64 dictionary's 16,000 frames cost ~3 % of its first term).
+struct Energies {
+  std::unique_ptr<double[]> p;
+  size_t n = 0;
+  void resize(size_t k) {
+    p.reset(new double[k]);
+    n = k;
+  }
+  size_t size() const { return n; }
+  double* data() { return p.get(); }
+  const double* data() const { return p.get(); }
+  double& operator[](size_t i) { return p[i]; }
+  double operator[](size_t i) const { return p[i]; }
+};
+
 struct Mp1D::Impl {
   struct Block {
     const BlockGeo* g = nullptr;
-    std::vector<double> bestE;  // per frame: the largest energy of its bins
-    std::vector<double> cmaxE;  // per chunk of kChunk frames: its best
+    Energies bestE;  // per frame: the largest energy of its bins
+    Energies cmaxE;  // per chunk of kChunk frames: its best
     double maxE = -1;
     int maxI = 0;
   };
-  static constexpr int kChunk = 32;
+  static constexpr int kChunk = kFrameChunk;
   int N = 0;
   std::shared_ptr<const Layout> L;
   Eigen::VectorXd r;
-  std::vector<double> rp;  // r, then its first L->pad samples again: windows never wrap in it
+  // r with its last L->front samples before it and its first L->pad after it (rp = its start):
+  // windows never wrap in it
+  std::vector<double> rx;
+  double* rp = nullptr;
+  std::vector<std::vector<double>> splits;  // L->splits' rows
+  bool splits_stale = true;                 // r changed since they were made
   std::vector<Block> blocks;
   std::vector<size_t> order;  // blocks by decreasing cost (fork_join takes them in this order)
 
@@ -377,8 +446,8 @@ struct Mp1D::Impl {
       Block& b = blocks[i];
       b.g = &L->blocks[i];
       const size_t nf = b.g->pos.size();
-      b.bestE.assign(nf, 0.0);
-      b.cmaxE.assign((nf + kChunk - 1) / kChunk, -1.0);
+      b.bestE.resize(nf);
+      b.cmaxE.resize((nf + kChunk - 1) / kChunk);
     }
     // Cost ~ frames x Lf x (the fold's T runs + the FFT's log2 Lf + the energies).
     std::vector<double> cost;
@@ -393,9 +462,15 @@ struct Mp1D::Impl {
   }
   void set(const Eigen::VectorXd& signal) {
     r = signal;
-    rp.resize(static_cast<size_t>(N + L->pad));
-    for (int n = 0; n < N + L->pad; n += N)
-      std::copy(r.data(), r.data() + std::min(N, N + L->pad - n), rp.data() + n);
+    const int F = L->front;
+    rx.resize(static_cast<size_t>(F + N + L->pad));
+    rp = rx.data() + F;
+    for (int n = -F; n < N + L->pad;) {  // runs up to the raster's end
+      const int m = ((n % N) + N) % N, run = std::min(N - m, N + L->pad - n);
+      std::copy(r.data() + m, r.data() + m + run, rp + n);
+      n += run;
+    }
+    make_splits();
     // Blocks are independent: spread over the cores, the costliest first.
     detail::fork_join(static_cast<int>(order.size()),
                       [this](int k) { recompute(blocks[order[static_cast<size_t>(k)]]); });
@@ -416,14 +491,17 @@ struct Mp1D::Impl {
   void chunk_max(Block& b, int c);
   void block_max(Block& b);
   void small(Block& b);
+  void make_splits();
   void recompute(Block& b) {
     const BlockGeo& G = *b.g;
     const int nf = static_cast<int>(G.pos.size());
-    if (G.small)
-      small(b);
-    else
+    if (G.small) {
+      if (splits_stale) make_splits();  // a subtraction's recomputation (one thread)
+      small(b);                         // its chunks' maxima too
+    } else {
       batches(b);
-    for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
+      for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
+    }
     block_max(b);
   }
 };
@@ -480,8 +558,9 @@ __attribute__((always_inline)) inline void rdft(const v8d* x, const double* tw, 
 // operation over the eight frames. Inlined into the callers' clones, so it is compiled once per
 // target.
 template <int Lf>
-__attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const double* Y, int Ml,
-                                                        double* bestE) {
+__attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
+                                                        const double* const* rows, double* bestE,
+                                                        double* cmaxE) {
   constexpr int nb = Lf / 2 + 1;
   const int hop = G.hop, T = G.T, nf = static_cast<int>(G.pos.size());
   const double* wp = G.wp.data();
@@ -489,10 +568,16 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
   const double* ds = G.ds.data();
   constexpr int H = Lf / 2;
   const int rem = G.Lw - (T - 1) * Lf;  // samples of the window's last run
-  // Where bin k's samples start (the frames' loop would otherwise divide by hop Lf times per
-  // eight frames).
+  // Where bin k's samples start: frame i's sample m is module hop i + m - h = hop (i + q) + c,
+  // element i + q of split row c (found once per block: the frames' loop would otherwise divide
+  // by hop Lf times per eight frames).
   const double* yk[Lf];
-  for (int k = 0; k < Lf; ++k) yk[k] = Y + static_cast<size_t>(k % hop) * Ml + k / hop;
+  for (int k = 0; k < Lf; ++k) {
+    const int c = ((k - G.h) % hop + hop) % hop;
+    yk[k] = rows[c] + (k - G.h - c) / hop;
+  }
+  static_assert(kFrameChunk % 8 == 0, "a chunk is a whole number of vectors");
+  v8d cbest = {};  // the chunk's best so far
   for (int i0 = 0; i0 < nf; i0 += 8) {
     v8d F[Lf];
     const int st = Lf / hop;  // a run of Lf samples further
@@ -555,66 +640,106 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const
       double out[8];
       __builtin_memcpy(out, &best, sizeof best);
       std::copy(out, out + (nf - i0), bestE + i0);
+      for (int l = nf - i0; l < 8; ++l) best[l] = 0;  // lanes past the last frame
+    }
+    cbest = best > cbest ? best : cbest;
+    if ((i0 + 8) % kFrameChunk == 0 || i0 + 8 >= nf) {  // the chunk's maximum, as chunk_max
+      double out[8];
+      __builtin_memcpy(out, &cbest, sizeof cbest);
+      cmaxE[i0 / kFrameChunk] = max_of(out, 8);
+      cbest = v8d{};
     }
   }
 }
 
 PA_CLONES("default", "avx2", "avx512f")
-void small_any(const BlockGeo& G, const double* Y, int Ml, double* bestE) {
+void small_any(const BlockGeo& G, const double* const* rows, double* bestE, double* cmaxE) {
   switch (G.Lf) {
     case 1:
-      small_kernel<1>(G, Y, Ml, bestE);
+      small_kernel<1>(G, rows, bestE, cmaxE);
       break;
     case 2:
-      small_kernel<2>(G, Y, Ml, bestE);
+      small_kernel<2>(G, rows, bestE, cmaxE);
       break;
     case 4:
-      small_kernel<4>(G, Y, Ml, bestE);
+      small_kernel<4>(G, rows, bestE, cmaxE);
       break;
     case 8:
-      small_kernel<8>(G, Y, Ml, bestE);
+      small_kernel<8>(G, rows, bestE, cmaxE);
       break;
     case 16:
-      small_kernel<16>(G, Y, Ml, bestE);
+      small_kernel<16>(G, rows, bestE, cmaxE);
       break;
     case 32:
-      small_kernel<32>(G, Y, Ml, bestE);
+      small_kernel<32>(G, rows, bestE, cmaxE);
       break;
     case 64:
-      small_kernel<64>(G, Y, Ml, bestE);
+      small_kernel<64>(G, rows, bestE, cmaxE);
       break;
     default:
-      small_kernel<128>(G, Y, Ml, bestE);
+      small_kernel<128>(G, rows, bestE, cmaxE);
       break;
   }
 }
 
 }  // namespace
 
-// A small-scale block (Lf <= 32, frames every hop modules, hop dividing Lf and N): many frames at
-// a time (small_kernel); the per-frame path (a call, an FFTW execute and a short loop per frame)
-// cost several times as much at these sizes. (At Lf = 32 the DFT by definition, 8 frames to a
-// register, still beats FFTW's frame pairs, 18 vs 26 us at 64x64; at 64 it takes twice theirs.)
-void Mp1D::Impl::small(Block& b) {
-  const BlockGeo& G = *b.g;
-  const int hop = G.hop, nf = static_cast<int>(G.pos.size()), h = G.h;
-  // Frame i reads ye[hop i + m], m < T Lf, ye[t] = r((t - h) mod N). Split by t mod hop:
-  // sample hop (i + a) + c of ye is Y[c][i + a], so every lane's load is contiguous.
-  const int Ml = nf + G.T * G.Lf / hop + 8;
-  thread_local std::vector<double> Y;
-  Y.resize(static_cast<size_t>(hop) * Ml);
-  for (int c = 0; c < hop; ++c) {
-    double* y = Y.data() + static_cast<size_t>(c) * Ml;
-    int n = ((c - h) % N + N) % N;
-    for (int m = 0; m < Ml;) {
-      // runs of modules n, n + hop, ... up to the raster's end
-      const int run = std::min(Ml - m, (N - 1 - n) / hop + 1);
-      for (int k = 0; k < run; ++k) y[m + k] = r(n + k * hop);
-      m += run;
-      n = (n + run * hop) % N;
+// Strided copies dst[q] = src[stride q], q < n: stride 2 on its own, so that it vectorizes (a
+// split is made from the one of half its hop).
+PA_CLONES("default", "avx2", "avx512f")
+static void strided(const double* __restrict src, int stride, int n, double* __restrict dst) {
+  if (stride == 2) {
+    for (int q = 0; q < n; ++q) dst[q] = src[2 * q];
+  } else {
+    for (int q = 0; q < n; ++q) dst[q] = src[static_cast<size_t>(stride) * q];
+  }
+}
+
+// The residual split by module mod hop for every hop of the small blocks (Split): the rows'
+// N / hop samples, then their wrapped margins.
+void Mp1D::Impl::make_splits() {
+  splits.resize(L->splits.size());
+  for (size_t k = 0; k < L->splits.size(); ++k) {
+    const Split& sp = L->splits[k];
+    const int H = sp.hop, M = N / H;
+    std::vector<double>& d = splits[k];
+    d.resize(static_cast<size_t>(H) * sp.md);
+    for (int c = 0; c < H; ++c) {
+      double* row = d.data() + static_cast<size_t>(c) * sp.md + sp.fr;
+      if (sp.from >= 0) {  // r(H q + c) = r(H/2 (2 q + c / (H/2)) + c mod (H/2))
+        const Split& half = L->splits[static_cast<size_t>(sp.from)];
+        const int hh = half.hop;
+        strided(splits[static_cast<size_t>(sp.from)].data() +
+                    static_cast<size_t>(c % hh) * half.md + half.fr + c / hh,
+                2, M, row);
+      } else {
+        strided(r.data() + c, H, M, row);
+      }
+      for (int q = -sp.fr; q < 0; ++q) row[q] = row[((q % M) + M) % M];
+      for (int q = M; q < M + sp.br; ++q) row[q] = row[q % M];
     }
   }
-  small_any(G, Y.data(), Ml, b.bestE.data());
+  splits_stale = false;
+}
+
+// A small-scale block (Lf <= kSmallMax, frames every hop modules, hop dividing Lf and N): eight
+// frames at a time (small_kernel) from its hop's split; the per-frame path (a call, an FFTW
+// execute and a short loop per frame) cost several times as much at these sizes. (At Lf = 32 the
+// DFT by definition still beat FFTW's frame pairs, 18 vs 26 us at 64x64; the in-register FFT
+// takes 6 us there, and 9 and 11 us at Lf = 64 and 128, where FFTW's batches took 22.)
+void Mp1D::Impl::small(Block& b) {
+  const BlockGeo& G = *b.g;
+  thread_local std::vector<const double*> rows;
+  rows.resize(static_cast<size_t>(G.hop));
+  if (G.split < 0) {
+    rows[0] = rp;
+  } else {
+    const Split& sp = L->splits[static_cast<size_t>(G.split)];
+    for (int c = 0; c < G.hop; ++c)
+      rows[static_cast<size_t>(c)] =
+          splits[static_cast<size_t>(G.split)].data() + static_cast<size_t>(c) * sp.md + sp.fr;
+  }
+  small_any(G, rows.data(), b.bestE.data(), b.cmaxE.data());
 }
 
 // Frame i's input: its window's samples folded from the frame's first sample (sample m to bin
@@ -625,7 +750,7 @@ void Mp1D::Impl::fill(const Block& b, int i, double* __restrict in) const {
   const int Lf = G.Lf, T = G.T;
   const int n0 = G.n0[static_cast<size_t>(i)];
   const double* __restrict w = G.wp.data();
-  const double* __restrict rr = rp.data() + n0;  // windows never wrap in rp
+  const double* __restrict rr = rp + n0;  // windows never wrap in rp
   thread_local std::vector<double> rot;
   if (!(G.s < kInf)) {
     // The cosines: one frame, a window of ones, Lf = N. Folded from module 0 instead of n0: the
@@ -676,7 +801,7 @@ void Mp1D::Impl::frame_energies(const Block& b, int i, const cd* Xc, double* __r
       e[j] = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
     }
   } else if (!Xc) {
-    const double* __restrict rr = rp.data() + n0;
+    const double* __restrict rr = rp + n0;
     const int Lw = G.Lw;
     for (int j = 0; j < nb; ++j) {
       const double* __restrict tc = G.tc.data() + static_cast<size_t>(j) * Lw;
@@ -988,14 +1113,15 @@ MpMatch Mp1D::refine(const MpMatch& m0) const {
 
 void Mp1D::subtract(int n0, const double* delta, int len) {
   auto& I = *impl_;
-  const int N = I.N, pad = I.L->pad;
+  const int N = I.N, pad = I.L->pad, front = I.L->front;
   int n = ((n0 % N) + N) % N;
   const int c0 = n;
   for (int i = 0; i < len; ++i) {
     I.r(n) -= delta[i];
-    for (int k = n; k < N + pad; k += N) I.rp[static_cast<size_t>(k)] = I.r(n);
+    for (int k = n - (n + front) / N * N; k < N + pad; k += N) I.rp[k] = I.r(n);
     if (++n == N) n = 0;
   }
+  I.splits_stale = true;  // remade only if a small block is recomputed whole
   thread_local std::vector<int> touched;
   for (auto& b : I.blocks) {
     const BlockGeo& G = *b.g;
