@@ -401,9 +401,9 @@ inline double max_of(const double* e, int n) {
 
 }  // namespace
 
-// Per-frame and per-chunk energies, left uninitialised: a recomputation writes every one (zeroing
-// the 64x64 dictionary's 16,000 frames cost ~3 % of its first term).
-struct Energies {
+// An array left uninitialised (the frames' and chunks' energies, the residual's copies): a
+// recomputation writes every element, and zeroing them first cost ~5 % of a 64x64 first term.
+struct Doubles {
   std::unique_ptr<double[]> p;
   size_t n = 0;
   void resize(size_t k) {
@@ -420,8 +420,8 @@ struct Energies {
 struct Mp1D::Impl {
   struct Block {
     const BlockGeo* g = nullptr;
-    Energies bestE;  // per frame: the largest energy of its bins
-    Energies cmaxE;  // per chunk of kChunk frames: its best
+    Doubles bestE;  // per frame: the largest energy of its bins
+    Doubles cmaxE;  // per chunk of kChunk frames: its best
     double maxE = -1;
     int maxI = 0;
   };
@@ -431,10 +431,10 @@ struct Mp1D::Impl {
   Eigen::VectorXd r;
   // r with its last L->front samples before it and its first L->pad after it (rp = its start):
   // windows never wrap in it
-  std::vector<double> rx;
+  Doubles rx;
   double* rp = nullptr;
-  std::vector<std::vector<double>> splits;  // L->splits' rows
-  bool splits_stale = true;                 // r changed since they were made
+  std::vector<Doubles> splits;  // L->splits' rows
+  bool splits_stale = true;     // r changed since they were made
   std::vector<Block> blocks;
   std::vector<size_t> order;  // blocks by decreasing cost (fork_join takes them in this order)
 
@@ -463,7 +463,8 @@ struct Mp1D::Impl {
   void set(const Eigen::VectorXd& signal) {
     r = signal;
     const int F = L->front;
-    rx.resize(static_cast<size_t>(F + N + L->pad));
+    if (rx.size() != static_cast<size_t>(F + N + L->pad))
+      rx.resize(static_cast<size_t>(F + N + L->pad));
     rp = rx.data() + F;
     for (int n = -F; n < N + L->pad;) {  // runs up to the raster's end
       const int m = ((n % N) + N) % N, run = std::min(N - m, N + L->pad - n);
@@ -702,8 +703,8 @@ void Mp1D::Impl::make_splits() {
   for (size_t k = 0; k < L->splits.size(); ++k) {
     const Split& sp = L->splits[k];
     const int H = sp.hop, M = N / H;
-    std::vector<double>& d = splits[k];
-    d.resize(static_cast<size_t>(H) * sp.md);
+    Doubles& d = splits[k];
+    if (d.size() != static_cast<size_t>(H) * sp.md) d.resize(static_cast<size_t>(H) * sp.md);
     for (int c = 0; c < H; ++c) {
       double* row = d.data() + static_cast<size_t>(c) * sp.md + sp.fr;
       if (sp.from >= 0) {  // r(H q + c) = r(H/2 (2 q + c / (H/2)) + c mod (H/2))
@@ -715,8 +716,13 @@ void Mp1D::Impl::make_splits() {
       } else {
         strided(r.data() + c, H, M, row);
       }
-      for (int q = -sp.fr; q < 0; ++q) row[q] = row[((q % M) + M) % M];
-      for (int q = M; q < M + sp.br; ++q) row[q] = row[q % M];
+      if (sp.fr + sp.br <= M) {  // the margins are the other end's samples
+        std::copy(row + M - sp.fr, row + M, row - sp.fr);
+        std::copy(row, row + sp.br, row + M);
+      } else {  // a row shorter than its margins (a small raster): wrapped more than once
+        for (int q = -sp.fr; q < 0; ++q) row[q] = row[((q % M) + M) % M];
+        for (int q = M; q < M + sp.br; ++q) row[q] = row[q % M];
+      }
     }
   }
   splits_stale = false;
