@@ -130,8 +130,8 @@ namespace {
 // between the fold, the FFT and the energies; whole-block buffers were written back to memory.
 constexpr int kBatch = 32;
 // Blocks of Lf <= kSmallMax (and frames every hop modules) go eight frames at a time through
-// small_kernel: up to kDftMax by a DFT by definition, above it by an in-register FFT.
-constexpr int kSmallMax = 128, kDftMax = 8;
+// small_kernel, by an in-register FFT (a DFT by definition took ~1.4x as long at Lf = 4 and 8).
+constexpr int kSmallMax = 128;
 // Frames per chunk of the lazy argmax (a whole number of small_kernel's eight-frame vectors).
 constexpr int kFrameChunk = 32;
 
@@ -161,13 +161,10 @@ struct BlockGeo {
   std::vector<double> tc, ts;   // direct: nb x Lw taps w_m cos(2 pi j m / Lf), w_m sin(...)
   // small: frames every hop modules (hop divides Lf and N, Lf <= kSmallMax) are evaluated many at
   // a time (Mp1D::Impl::small) from the residual split by module mod hop (Layout::splits[split];
-  // -1: hop 1, the residual itself); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where
-  // exactly 0).
+  // -1: hop 1, the residual itself); tw[2 m] = cos(2 pi m / Lf), tw[2 m + 1] = sin(...),
+  // m <= Lf / 4 (every level of the radix-2 split takes its twiddles from this one table).
   bool small = false;
   int split = -1;
-  std::vector<double> dc, ds;
-  // small with Lf > kDftMax: an FFT instead; tw[2 m] = cos(2 pi m / Lf), tw[2 m + 1] = sin(...),
-  // m <= Lf / 4 (every level of the radix-2 split takes its twiddles from this one table).
   std::vector<double> tw;
   fftw_plan one = nullptr, pairs = nullptr;
 };
@@ -298,19 +295,11 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       b.cls.push_back(wraps ? ncls++ : 0);
     }
     b.small = !b.full && b.exact && b.regular && Lf <= kSmallMax && Lf % b.hop == 0;
-    if (b.small && Lf > kDftMax)
+    if (b.small)
       for (int m = 0; m <= Lf / 4; ++m) {
         b.tw.push_back(std::cos(2 * kPi * m / Lf));
         b.tw.push_back(std::sin(2 * kPi * m / Lf));
       }
-    if (b.small && Lf <= kDftMax)
-      for (int j = 0; j < b.nb; ++j)
-        for (int k = 0; k < Lf; ++k) {
-          const long jk = (long(j) * k) % Lf;
-          b.dc.push_back(4 * jk == Lf || 4 * jk == 3 * Lf ? 0.0
-                                                          : std::cos(2 * kPi * double(jk) / Lf));
-          b.ds.push_back(2 * jk == 0 || 2 * jk == Lf ? 0.0 : std::sin(2 * kPi * double(jk) / Lf));
-        }
     if (b.direct)
       for (int j = 0; j < b.nb; ++j)
         for (int m = 0; m < b.Lw; ++m) {
@@ -554,19 +543,15 @@ __attribute__((always_inline)) inline void rdft(const v8d* x, const double* tw, 
   }
 }
 
-// The block's frames eight at a time: the eight folded inputs, their DFTs (by definition, Lf x nb
-// products, up to kDftMax; above it by rdft) and the quadratic forms in registers, every
-// operation over the eight frames. Inlined into the callers' clones, so it is compiled once per
-// target.
+// The block's frames eight at a time: the eight folded inputs, their DFTs (rdft) and the quadratic
+// forms in registers, every operation over the eight frames. Inlined into the callers' clones, so
+// it is compiled once per target.
 template <int Lf>
 __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
                                                         const double* const* rows, double* bestE,
                                                         double* cmaxE) {
-  constexpr int nb = Lf / 2 + 1;
   const int hop = G.hop, T = G.T, nf = static_cast<int>(G.pos.size());
   const double* wp = G.wp.data();
-  const double* dc = G.dc.data();
-  const double* ds = G.ds.data();
   constexpr int H = Lf / 2;
   const int rem = G.Lw - (T - 1) * Lf;  // samples of the window's last run
   // Where bin k's samples start: frame i's sample m is module hop i + m - h = hop (i + q) + c,
@@ -599,41 +584,19 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
         for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * st);
       }
     }
+    v8d re[H + 1], im[H + 1];
+    rdft<Lf, 1, 1>(F, G.tw.data(), re, im);
+    // X_j = qu - i qv: e = A qu^2 + B qu qv + C qv^2; bins 0 and Lf / 2 have no sine part.
     v8d best = {};
-    if constexpr (Lf > kDftMax) {
-      v8d re[H + 1], im[H + 1];
-      rdft<Lf, 1, 1>(F, G.tw.data(), re, im);
-      // X_j = qu - i qv: e = A qu^2 + B qu qv + C qv^2; bins 0 and Lf / 2 have no sine part.
-      for (int j : {0, H}) {
-        const v8d e = G.A[static_cast<size_t>(j)] * re[j] * re[j];
-        best = e > best ? e : best;
-      }
-      for (int j = 1; j < H; ++j) {
-        const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
-                     C = G.C[static_cast<size_t>(j)];
-        const v8d e = A * re[j] * re[j] - B * re[j] * im[j] + C * im[j] * im[j];
-        best = e > best ? e : best;
-      }
-    } else {
-      // cos(2 pi j (Lf - k) / Lf) = cos(2 pi j k / Lf), sin(...) = -sin(...): the DFT over half
-      // the inputs, from P = F_k + F_{Lf-k} and M = F_k - F_{Lf-k}.
-      v8d P[H + 1], M[H > 0 ? H : 1];
-      for (int k = 0; k <= H; ++k) P[k] = (k == 0 || 2 * k == Lf) ? F[k] : F[k] + F[Lf - k];
-      for (int k = 1; k < H; ++k) M[k] = F[k] - F[Lf - k];
-      for (int j = 0; j < nb; ++j) {
-        const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
-                     C = G.C[static_cast<size_t>(j)];
-        v8d u = {}, e;
-        for (int k = 0; k <= H; ++k) u += dc[j * Lf + k] * P[k];
-        if ((2 * j) % Lf == 0) {  // carrier +-1: no sine part
-          e = A * u * u;
-        } else {
-          v8d v = {};
-          for (int k = 1; k < H; ++k) v += ds[j * Lf + k] * M[k];
-          e = A * u * u + B * u * v + C * v * v;
-        }
-        best = e > best ? e : best;
-      }
+    for (int j : {0, H}) {
+      const v8d e = G.A[static_cast<size_t>(j)] * re[j] * re[j];
+      best = e > best ? e : best;
+    }
+    for (int j = 1; j < H; ++j) {
+      const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
+                   C = G.C[static_cast<size_t>(j)];
+      const v8d e = A * re[j] * re[j] - B * re[j] * im[j] + C * im[j] * im[j];
+      best = e > best ? e : best;
     }
     if (nf - i0 >= 8) {
       __builtin_memcpy(bestE + i0, &best, sizeof best);
