@@ -294,7 +294,9 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       if (wraps) add_class(n0, true);
       b.cls.push_back(wraps ? ncls++ : 0);
     }
-    b.small = !b.full && b.exact && b.regular && Lf <= kSmallMax && Lf % b.hop == 0;
+    // (rdft is radix 2: Lf = N of a custom dictionary need not be a power of two)
+    b.small = !b.full && b.exact && b.regular && Lf <= kSmallMax && (Lf & (Lf - 1)) == 0 &&
+              Lf % b.hop == 0;
     if (b.small)
       for (int m = 0; m <= Lf / 4; ++m) {
         b.tw.push_back(std::cos(2 * kPi * m / Lf));
@@ -312,7 +314,8 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
     b.one = cached_r2c(Lf, 1);
     L->blocks.push_back(std::move(b));
   }
-  // A small block reads samples n0 - h + m (m < T Lf) of eight frames ahead (kernel_rows).
+  // The margins a small block needs: frame i reads modules hop i - h + m, m < T Lf, for i up to
+  // its frame count rounded up to eight (small_kernel's vectors).
   for (BlockGeo& b : L->blocks) {
     if (!b.small) continue;
     const int fr = (b.h + b.hop - 1) / b.hop, br = b.T * b.Lf / b.hop + 8;
