@@ -1093,7 +1093,9 @@ void Mp1D::subtract(int n0, const double* delta, int len) {
   const int c0 = n;
   for (int i = 0; i < len; ++i) {
     I.r(n) -= delta[i];
-    for (int k = n - (n + front) / N * N; k < N + pad; k += N) I.rp[k] = I.r(n);
+    int k = n;  // its first copy at or after -front (no division per sample: the margins are short)
+    while (k - N >= -front) k -= N;
+    for (; k < N + pad; k += N) I.rp[k] = I.r(n);
     if (++n == N) n = 0;
   }
   I.splits_stale = true;  // remade only if a small block is recomputed whole
