@@ -426,7 +426,6 @@ struct Mp1D::Impl {
   Doubles rx;
   double* rp = nullptr;
   std::vector<Doubles> splits;  // L->splits' rows
-  bool splits_stale = true;     // r changed since they were made
   std::vector<Block> blocks;
   std::vector<size_t> order;  // blocks by decreasing cost (fork_join takes them in this order)
 
@@ -483,14 +482,15 @@ struct Mp1D::Impl {
   void batches(Block& b);
   void chunk_max(Block& b, int c);
   void block_max(Block& b);
-  void small(Block& b);
+  // Frames [a, e) of a small block (all: the chunks' maxima too).
+  void small(Block& b, int a, int e, bool chunks);
+  void split_update(int n0, int len);  // modules n0 .. n0 + len - 1 of r changed
   void make_splits();
   void recompute(Block& b) {
     const BlockGeo& G = *b.g;
     const int nf = static_cast<int>(G.pos.size());
     if (G.small) {
-      if (splits_stale) make_splits();  // a subtraction's recomputation (one thread)
-      small(b);                         // its chunks' maxima too
+      small(b, 0, static_cast<int>(G.pos.size()), true);
     } else {
       batches(b);
       for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
@@ -552,10 +552,10 @@ __attribute__((always_inline)) inline void rdft(const v8d* x, const double* tw, 
 // The block's frames eight at a time: the eight folded inputs, their DFTs (rdft) and the quadratic
 // forms in registers, every operation over the eight frames. Inlined into the callers' clones, so
 // it is compiled once per target.
-template <int Lf>
+template <int Lf, bool Chunks>
 __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
-                                                        const double* const* rows, double* bestE,
-                                                        double* cmaxE) {
+                                                        const double* const* rows, int i_lo,
+                                                        int i_hi, double* bestE, double* cmaxE) {
   const int hop = G.hop, T = G.T, nf = static_cast<int>(G.pos.size());
   const double* wp = G.wp.data();
   constexpr int H = Lf / 2;
@@ -570,7 +570,7 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
   }
   static_assert(kFrameChunk % 8 == 0, "a chunk is a whole number of vectors");
   v8d cbest = {};  // the chunk's best so far
-  for (int i0 = 0; i0 < nf; i0 += 8) {
+  for (int i0 = i_lo; i0 < i_hi; i0 += 8) {
     v8d F[Lf];
     const int st = Lf / hop;  // a run of Lf samples further
     if (T == 3) {             // every scale of the default dictionary: the runs' loop unrolled
@@ -604,14 +604,15 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
       const v8d e = A * re[j] * re[j] - B * re[j] * im[j] + C * im[j] * im[j];
       best = e > best ? e : best;
     }
-    if (nf - i0 >= 8) {
+    if (i_hi - i0 >= 8) {
       __builtin_memcpy(bestE + i0, &best, sizeof best);
     } else {
       double out[8];
       __builtin_memcpy(out, &best, sizeof best);
-      std::copy(out, out + (nf - i0), bestE + i0);
-      for (int l = nf - i0; l < 8; ++l) best[l] = 0;  // lanes past the last frame
+      std::copy(out, out + (i_hi - i0), bestE + i0);
+      for (int l = i_hi - i0; l < 8; ++l) best[l] = 0;  // lanes past the last frame
     }
+    if constexpr (!Chunks) continue;  // a range after a subtraction: the caller redoes its chunks
     cbest = best > cbest ? best : cbest;
     if ((i0 + 8) % kFrameChunk == 0 || i0 + 8 >= nf) {  // the chunk's maximum, as chunk_max
       double out[8];
@@ -622,34 +623,46 @@ __attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
   }
 }
 
-PA_CLONES("default", "avx2", "avx512f")
-void small_any(const BlockGeo& G, const double* const* rows, double* bestE, double* cmaxE) {
+template <bool Chunks>
+__attribute__((always_inline)) inline void small_lf(const BlockGeo& G, const double* const* rows,
+                                                    int a, int e, double* bestE, double* cmaxE) {
   switch (G.Lf) {
     case 1:
-      small_kernel<1>(G, rows, bestE, cmaxE);
+      small_kernel<1, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 2:
-      small_kernel<2>(G, rows, bestE, cmaxE);
+      small_kernel<2, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 4:
-      small_kernel<4>(G, rows, bestE, cmaxE);
+      small_kernel<4, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 8:
-      small_kernel<8>(G, rows, bestE, cmaxE);
+      small_kernel<8, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 16:
-      small_kernel<16>(G, rows, bestE, cmaxE);
+      small_kernel<16, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 32:
-      small_kernel<32>(G, rows, bestE, cmaxE);
+      small_kernel<32, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 64:
-      small_kernel<64>(G, rows, bestE, cmaxE);
+      small_kernel<64, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     default:
-      small_kernel<128>(G, rows, bestE, cmaxE);
+      small_kernel<128, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
   }
+}
+
+// A whole block, its chunks' maxima too (cmaxE), or (cmaxE null) frames [a, e) after a
+// subtraction: two instantiations, so that the whole block's loop carries no test of which.
+PA_CLONES("default", "avx2", "avx512f")
+void small_any(const BlockGeo& G, const double* const* rows, int a, int e, double* bestE,
+               double* cmaxE) {
+  if (cmaxE)
+    small_lf<true>(G, rows, a, e, bestE, cmaxE);
+  else
+    small_lf<false>(G, rows, a, e, bestE, cmaxE);
 }
 
 }  // namespace
@@ -694,7 +707,29 @@ void Mp1D::Impl::make_splits() {
       }
     }
   }
-  splits_stale = false;
+}
+
+// Modules n0 .. n0 + len - 1 (wrapping) of r changed: their copies in every split, row n mod hop,
+// element n / hop and the margins that repeat it (walked, not divided, per module).
+void Mp1D::Impl::split_update(int n0, int len) {
+  for (size_t k = 0; k < L->splits.size(); ++k) {
+    const Split& sp = L->splits[k];
+    const int H = sp.hop, M = N / H;
+    int n = n0, c = n0 % H, q = n0 / H;
+    for (int i = 0; i < len; ++i) {
+      double* row = splits[k].data() + static_cast<size_t>(c) * sp.md + sp.fr;
+      const double v = r(n);
+      int m = q;
+      while (m - M >= -sp.fr) m -= M;
+      for (; m < M + sp.br; m += M) row[m] = v;
+      if (++n == N) {
+        n = c = q = 0;
+      } else if (++c == H) {
+        c = 0;
+        ++q;
+      }
+    }
+  }
 }
 
 // A small-scale block (Lf <= kSmallMax, frames every hop modules, hop dividing Lf and N): eight
@@ -702,7 +737,7 @@ void Mp1D::Impl::make_splits() {
 // execute and a short loop per frame) cost several times as much at these sizes. (At Lf = 32 the
 // DFT by definition still beat FFTW's frame pairs, 18 vs 26 us at 64x64; the in-register FFT
 // takes 6 us there, and 9 and 11 us at Lf = 64 and 128, where FFTW's batches took 22.)
-void Mp1D::Impl::small(Block& b) {
+void Mp1D::Impl::small(Block& b, int a, int e, bool chunks) {
   const BlockGeo& G = *b.g;
   thread_local std::vector<const double*> rows;
   rows.resize(static_cast<size_t>(G.hop));
@@ -714,7 +749,7 @@ void Mp1D::Impl::small(Block& b) {
       rows[static_cast<size_t>(c)] =
           splits[static_cast<size_t>(G.split)].data() + static_cast<size_t>(c) * sp.md + sp.fr;
   }
-  small_any(G, rows.data(), b.bestE.data(), b.cmaxE.data());
+  small_any(G, rows.data(), a, e, b.bestE.data(), chunks ? b.cmaxE.data() : nullptr);
 }
 
 // Frame i's input: its window's samples folded from the frame's first sample (sample m to bin
@@ -1098,7 +1133,7 @@ void Mp1D::subtract(int n0, const double* delta, int len) {
     for (; k < N + pad; k += N) I.rp[k] = I.r(n);
     if (++n == N) n = 0;
   }
-  I.splits_stale = true;  // remade only if a small block is recomputed whole
+  I.split_update(c0, len);
   thread_local std::vector<int> touched;
   for (auto& b : I.blocks) {
     const BlockGeo& G = *b.g;
@@ -1121,7 +1156,16 @@ void Mp1D::subtract(int n0, const double* delta, int len) {
       const int q0 = plo >= 0 ? (plo + G.hop - 1) / G.hop : -((-plo) / G.hop);
       for (int q = q0; q * G.hop <= phi; ++q) touched.push_back(((q * G.hop) % N + N) % N / G.hop);
     }
-    for (int i : touched) I.frame(b, i);
+    if (G.small) {  // the touched runs (at most two: wrapped) eight frames at a time
+      for (size_t t = 0; t < touched.size();) {
+        size_t u = t + 1;
+        while (u < touched.size() && touched[u] == touched[u - 1] + 1) ++u;
+        I.small(b, touched[t], touched[u - 1] + 1, false);
+        t = u;
+      }
+    } else {
+      for (int i : touched) I.frame(b, i);
+    }
     int last = -1;
     for (int i : touched) {
       const int c = i / Impl::kChunk;
