@@ -712,6 +712,10 @@ void Mp1D::Impl::make_splits() {
 // Modules n0 .. n0 + len - 1 (wrapping) of r changed: their copies in every split, row n mod hop,
 // element n / hop and the margins that repeat it (walked, not divided, per module).
 void Mp1D::Impl::split_update(int n0, int len) {
+  if (4 * len >= N) {  // a wide atom (a cosine): remade whole, by vector copies, is cheaper
+    make_splits();
+    return;
+  }
   for (size_t k = 0; k < L->splits.size(); ++k) {
     const Split& sp = L->splits[k];
     const int H = sp.hop, M = N / H;
