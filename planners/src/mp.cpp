@@ -2,7 +2,7 @@
 // Mallat & Zhang, with MPTK-style local correlation updates; and the mp planner on top of it.
 #include "pinarray/planners/mp.hpp"
 
-#include <algorithm>  // std::max, std::min, std::fill
+#include <algorithm>  // std::max, std::min, std::fill, std::find_if, std::upper_bound
 #include <cmath>      // std::cos, std::log2
 #include <complex>    // std::complex
 #include <cstring>    // std::memcpy
@@ -129,6 +129,11 @@ namespace {
 // Frames per batch FFT: a batch's input and output (at most 32 x 128 samples) stay in L1/L2
 // between the fold, the FFT and the energies; whole-block buffers were written back to memory.
 constexpr int kBatch = 32;
+// Blocks of Lf <= kSmallMax (and frames every hop modules) go eight frames at a time through
+// small_kernel, by an in-register FFT (a DFT by definition took ~1.4x as long at Lf = 4 and 8).
+constexpr int kSmallMax = 128;
+// Frames per chunk of the lazy argmax (a whole number of small_kernel's eight-frame vectors).
+constexpr int kFrameChunk = 32;
 
 struct BlockGeo {
   double s = kInf;
@@ -154,16 +159,31 @@ struct BlockGeo {
   std::vector<int> cls;         // per frame
   std::vector<double> A, B, C;  // class x nb
   std::vector<double> tc, ts;   // direct: nb x Lw taps w_m cos(2 pi j m / Lf), w_m sin(...)
-  // small: frames every hop modules (hop divides Lf and N, Lf <= 32) are evaluated many at a time
-  // (Mp1D::Impl::small); dc, ds: nb x Lf, cos(2 pi j k / Lf), sin(...) (0 where exactly 0).
+  // small: frames every hop modules (hop divides Lf and N, Lf <= kSmallMax) are evaluated many at
+  // a time (Mp1D::Impl::small) from the residual split by module mod hop (Layout::splits[split];
+  // -1: hop 1, the residual itself); tw[2 m] = cos(2 pi m / Lf), tw[2 m + 1] = sin(...),
+  // m <= Lf / 4 (every level of the radix-2 split takes its twiddles from this one table).
   bool small = false;
-  std::vector<double> dc, ds;
+  int split = -1;
+  std::vector<double> tw;
   fftw_plan one = nullptr, pairs = nullptr;
 };
 
+// The residual split by module index mod hop: row c holds r(hop q + c), q = -fr .. N / hop + br - 1
+// (wrapping), md = N / hop + fr + br apart. Frames every hop modules, eight to a vector, then load
+// their samples contiguously; a block's own shift (its window's first sample) is only an offset
+// into the rows, so every block of a hop shares one split, and a split of hop 2 H is taken from
+// that of H by stride-2 copies (from = its index; -1: from the residual).
+struct Split {
+  int hop = 1, fr = 0, br = 0, md = 0, from = -1;
+};
+
 struct Layout {
-  int N = 0, pad = 0;  // the residual is kept with its first `pad` samples repeated at the end
+  // the residual is kept with its last `front` samples before it and its first `pad` samples
+  // repeated after it: windows never wrap in it
+  int N = 0, pad = 0, front = 0;
   std::vector<BlockGeo> blocks;
+  std::vector<Split> splits;  // by increasing hop, all > 1
 };
 
 std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
@@ -274,15 +294,14 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
       if (wraps) add_class(n0, true);
       b.cls.push_back(wraps ? ncls++ : 0);
     }
-    b.small = !b.full && b.exact && b.regular && Lf <= 32 && Lf % b.hop == 0;
+    // (rdft is radix 2: Lf = N of a custom dictionary need not be a power of two)
+    b.small = !b.full && b.exact && b.regular && Lf <= kSmallMax && (Lf & (Lf - 1)) == 0 &&
+              Lf % b.hop == 0;
     if (b.small)
-      for (int j = 0; j < b.nb; ++j)
-        for (int k = 0; k < Lf; ++k) {
-          const long jk = (long(j) * k) % Lf;
-          b.dc.push_back(4 * jk == Lf || 4 * jk == 3 * Lf ? 0.0
-                                                          : std::cos(2 * kPi * double(jk) / Lf));
-          b.ds.push_back(2 * jk == 0 || 2 * jk == Lf ? 0.0 : std::sin(2 * kPi * double(jk) / Lf));
-        }
+      for (int m = 0; m <= Lf / 4; ++m) {
+        b.tw.push_back(std::cos(2 * kPi * m / Lf));
+        b.tw.push_back(std::sin(2 * kPi * m / Lf));
+      }
     if (b.direct)
       for (int j = 0; j < b.nb; ++j)
         for (int m = 0; m < b.Lw; ++m) {
@@ -295,6 +314,38 @@ std::shared_ptr<const Layout> make_layout(int N, const MpDictionary& dict) {
     b.one = cached_r2c(Lf, 1);
     L->blocks.push_back(std::move(b));
   }
+  // The margins a small block needs: frame i reads modules hop i - h + m, m < T Lf, for i up to
+  // its frame count rounded up to eight (small_kernel's vectors).
+  for (BlockGeo& b : L->blocks) {
+    if (!b.small) continue;
+    const int fr = (b.h + b.hop - 1) / b.hop, br = b.T * b.Lf / b.hop + 8;
+    if (b.hop == 1) {
+      L->front = std::max(L->front, fr);
+      L->pad = std::max(L->pad, br);
+      continue;
+    }
+    auto it = std::find_if(L->splits.begin(), L->splits.end(),
+                           [&](const Split& sp) { return sp.hop == b.hop; });
+    if (it == L->splits.end()) {
+      Split sp;
+      sp.hop = b.hop;
+      it = L->splits.insert(
+          std::upper_bound(L->splits.begin(), L->splits.end(), sp,
+                           [](const Split& x, const Split& y) { return x.hop < y.hop; }),
+          sp);
+    }
+    it->fr = std::max(it->fr, fr);
+    it->br = std::max(it->br, br);
+  }
+  for (size_t k = 0; k < L->splits.size(); ++k) {
+    Split& sp = L->splits[k];
+    sp.md = N / sp.hop + sp.fr + sp.br;
+    for (size_t c = 0; c < k; ++c)
+      if (2 * L->splits[c].hop == sp.hop) sp.from = static_cast<int>(c);
+  }
+  for (BlockGeo& b : L->blocks)
+    for (size_t k = 0; k < L->splits.size(); ++k)
+      if (b.small && L->splits[k].hop == b.hop) b.split = static_cast<int>(k);
   return L;
 }
 
@@ -342,19 +393,39 @@ inline double max_of(const double* e, int n) {
 
 }  // namespace
 
+// An array left uninitialised (the frames' and chunks' energies, the residual's copies): a
+// recomputation writes every element, and zeroing them first cost ~5 % of a 64x64 first term.
+struct Doubles {
+  std::unique_ptr<double[]> p;
+  size_t n = 0;
+  void resize(size_t k) {
+    p.reset(new double[k]);
+    n = k;
+  }
+  size_t size() const { return n; }
+  double* data() { return p.get(); }
+  const double* data() const { return p.get(); }
+  double& operator[](size_t i) { return p[i]; }
+  double operator[](size_t i) const { return p[i]; }
+};
+
 struct Mp1D::Impl {
   struct Block {
     const BlockGeo* g = nullptr;
-    std::vector<double> bestE;  // per frame: the largest energy of its bins
-    std::vector<double> cmaxE;  // per chunk of kChunk frames: its best
+    Doubles bestE;  // per frame: the largest energy of its bins
+    Doubles cmaxE;  // per chunk of kChunk frames: its best
     double maxE = -1;
     int maxI = 0;
   };
-  static constexpr int kChunk = 32;
+  static constexpr int kChunk = kFrameChunk;
   int N = 0;
   std::shared_ptr<const Layout> L;
   Eigen::VectorXd r;
-  std::vector<double> rp;  // r, then its first L->pad samples again: windows never wrap in it
+  // r with its last L->front samples before it and its first L->pad after it (rp = its start):
+  // windows never wrap in it
+  Doubles rx;
+  double* rp = nullptr;
+  std::vector<Doubles> splits;  // L->splits' rows
   std::vector<Block> blocks;
   std::vector<size_t> order;  // blocks by decreasing cost (fork_join takes them in this order)
 
@@ -366,8 +437,8 @@ struct Mp1D::Impl {
       Block& b = blocks[i];
       b.g = &L->blocks[i];
       const size_t nf = b.g->pos.size();
-      b.bestE.assign(nf, 0.0);
-      b.cmaxE.assign((nf + kChunk - 1) / kChunk, -1.0);
+      b.bestE.resize(nf);
+      b.cmaxE.resize((nf + kChunk - 1) / kChunk);
     }
     // Cost ~ frames x Lf x (the fold's T runs + the FFT's log2 Lf + the energies).
     std::vector<double> cost;
@@ -382,9 +453,16 @@ struct Mp1D::Impl {
   }
   void set(const Eigen::VectorXd& signal) {
     r = signal;
-    rp.resize(static_cast<size_t>(N + L->pad));
-    for (int n = 0; n < N + L->pad; n += N)
-      std::copy(r.data(), r.data() + std::min(N, N + L->pad - n), rp.data() + n);
+    const int F = L->front;
+    if (rx.size() != static_cast<size_t>(F + N + L->pad))
+      rx.resize(static_cast<size_t>(F + N + L->pad));
+    rp = rx.data() + F;
+    for (int n = -F; n < N + L->pad;) {  // runs up to the raster's end
+      const int m = ((n % N) + N) % N, run = std::min(N - m, N + L->pad - n);
+      std::copy(r.data() + m, r.data() + m + run, rp + n);
+      n += run;
+    }
+    make_splits();
     // Blocks are independent: spread over the cores, the costliest first.
     detail::fork_join(static_cast<int>(order.size()),
                       [this](int k) { recompute(blocks[order[static_cast<size_t>(k)]]); });
@@ -404,15 +482,19 @@ struct Mp1D::Impl {
   void batches(Block& b);
   void chunk_max(Block& b, int c);
   void block_max(Block& b);
-  void small(Block& b);
+  // Frames [a, e) of a small block (all: the chunks' maxima too).
+  void small(Block& b, int a, int e, bool chunks);
+  void split_update(int n0, int len);  // modules n0 .. n0 + len - 1 of r changed
+  void make_splits();
   void recompute(Block& b) {
     const BlockGeo& G = *b.g;
     const int nf = static_cast<int>(G.pos.size());
-    if (G.small)
-      small(b);
-    else
+    if (G.small) {
+      small(b, 0, static_cast<int>(G.pos.size()), true);
+    } else {
       batches(b);
-    for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
+      for (int c = 0; c * kChunk < nf; ++c) chunk_max(b, c);
+    }
     block_max(b);
   }
 };
@@ -432,103 +514,246 @@ __attribute__((always_inline)) inline v8d ld8(const double* p) {
   return v;
 }
 
-// The block's frames eight at a time: the eight folded inputs, their DFTs by definition
-// (Lf x nb products) and the quadratic forms in registers (two v4d per quantity), every operation
-// over the eight frames. Inlined into the callers' clones, so it is compiled once per target.
-template <int Lf>
-__attribute__((always_inline)) inline void small_kernel(const BlockGeo& G, const double* Y, int Ml,
-                                                        double* bestE) {
-  constexpr int nb = Lf / 2 + 1;
-  const int hop = G.hop, T = G.T, nf = static_cast<int>(G.pos.size());
-  const double* wp = G.wp.data();
-  const double* dc = G.dc.data();
-  const double* ds = G.ds.data();
-  constexpr int H = Lf / 2;
-  const int rem = G.Lw - (T - 1) * Lf;  // samples of the window's last run
-  for (int i0 = 0; i0 < nf; i0 += 8) {
-    v8d F[Lf];
-    for (int k = 0; k < Lf; ++k) {
-      const double* y = Y + static_cast<size_t>(k % hop) * Ml + i0 + k / hop;
-      F[k] = wp[k] * ld8(y);
-      const int tn = k < rem ? T : T - 1;
-      for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * (Lf / hop));
+// Real DFT X_j = re[j] + i im[j] (j = 0 .. L / 2; im[0] and im[L / 2], zero, are not written)
+// of the L lane vectors x[0], x[S], x[2 S], ...: radix 2, X_j = E_j + W^j O_j from the DFTs of the
+// even and odd samples, and X_{L/2-j} = conj(E_j - W^j O_j) (real input: only half of each
+// sub-DFT is needed). W^j = tw[2 j R] - i tw[2 j R + 1], R = Lf / L. Every operation is over the
+// lanes (eight frames), so there are no shuffles; the recursion is unrolled at compile time.
+// Written out rather than left to FFTW because the fold before it and the energies after it stay
+// in the same registers and L1 lines: FFTW's batches of frame pairs, whose inputs and outputs go
+// through memory, took 22 us per block at Lf = 64 and 128 (64x64), this 9 and 11 us.
+template <int L, int S, int R>
+__attribute__((always_inline)) inline void rdft(const v8d* x, const double* tw, v8d* re, v8d* im) {
+  if constexpr (L == 1) {
+    re[0] = x[0];
+  } else if constexpr (L == 2) {
+    re[0] = x[0] + x[S];
+    re[1] = x[0] - x[S];
+  } else {
+    constexpr int Q = L / 4;
+    v8d er[Q + 1], ei[Q + 1], orr[Q + 1], oi[Q + 1];
+    rdft<L / 2, 2 * S, 2 * R>(x, tw, er, ei);
+    rdft<L / 2, 2 * S, 2 * R>(x + S, tw, orr, oi);
+    re[0] = er[0] + orr[0];  // E_0, O_0 real
+    re[2 * Q] = er[0] - orr[0];
+    for (int j = 1; j < Q; ++j) {
+      const double c = tw[2 * j * R], sn = tw[2 * j * R + 1];
+      const v8d tr = c * orr[j] + sn * oi[j], ti = c * oi[j] - sn * orr[j];
+      re[j] = er[j] + tr;
+      im[j] = ei[j] + ti;
+      re[2 * Q - j] = er[j] - tr;
+      im[2 * Q - j] = ti - ei[j];
     }
-    // cos(2 pi j (Lf - k) / Lf) = cos(2 pi j k / Lf), sin(...) = -sin(...): the DFT over half the
-    // inputs, from P = F_k + F_{Lf-k} and M = F_k - F_{Lf-k}.
-    v8d P[H + 1], M[H > 0 ? H : 1];
-    for (int k = 0; k <= H; ++k) P[k] = (k == 0 || 2 * k == Lf) ? F[k] : F[k] + F[Lf - k];
-    for (int k = 1; k < H; ++k) M[k] = F[k] - F[Lf - k];
-    v8d best = {};
-    for (int j = 0; j < nb; ++j) {
-      const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
-                   C = G.C[static_cast<size_t>(j)];
-      v8d u = {}, e;
-      for (int k = 0; k <= H; ++k) u += dc[j * Lf + k] * P[k];
-      if ((2 * j) % Lf == 0) {  // carrier +-1: no sine part
-        e = A * u * u;
-      } else {
-        v8d v = {};
-        for (int k = 1; k < H; ++k) v += ds[j * Lf + k] * M[k];
-        e = A * u * u + B * u * v + C * v * v;
-      }
-      best = e > best ? e : best;
-    }
-    double out[8];
-    __builtin_memcpy(out, &best, sizeof best);
-    std::copy(out, out + std::min(8, nf - i0), bestE + i0);
+    re[Q] = er[Q];  // E_Q, O_Q real, W^Q = -i
+    im[Q] = -orr[Q];
   }
 }
 
-PA_CLONES("default", "avx2", "avx512f")
-void small_any(const BlockGeo& G, const double* Y, int Ml, double* bestE) {
+// The block's frames eight at a time: the eight folded inputs, their DFTs (rdft) and the quadratic
+// forms in registers, every operation over the eight frames. Inlined into the callers' clones, so
+// it is compiled once per target.
+template <int Lf, bool Chunks>
+__attribute__((always_inline)) inline void small_kernel(const BlockGeo& G,
+                                                        const double* const* rows, int i_lo,
+                                                        int i_hi, double* bestE, double* cmaxE) {
+  const int hop = G.hop, T = G.T, nf = static_cast<int>(G.pos.size());
+  const double* wp = G.wp.data();
+  constexpr int H = Lf / 2;
+  const int rem = G.Lw - (T - 1) * Lf;  // samples of the window's last run
+  // Where bin k's samples start: frame i's sample m is module hop i + m - h = hop (i + q) + c,
+  // element i + q of split row c (found once per block: the frames' loop would otherwise divide
+  // by hop Lf times per eight frames).
+  const double* yk[Lf];
+  for (int k = 0; k < Lf; ++k) {
+    const int c = ((k - G.h) % hop + hop) % hop;
+    yk[k] = rows[c] + (k - G.h - c) / hop;
+  }
+  static_assert(kFrameChunk % 8 == 0, "a chunk is a whole number of vectors");
+  v8d cbest = {};  // the chunk's best so far
+  for (int i0 = i_lo; i0 < i_hi; i0 += 8) {
+    v8d F[Lf];
+    const int st = Lf / hop;  // a run of Lf samples further
+    if (T == 3) {             // every scale of the default dictionary: the runs' loop unrolled
+      for (int k = 0; k < rem; ++k) {
+        const double* y = yk[k] + i0;
+        F[k] = wp[k] * ld8(y) + wp[k + Lf] * ld8(y + st) + wp[k + 2 * Lf] * ld8(y + 2 * st);
+      }
+      for (int k = rem; k < Lf; ++k) {
+        const double* y = yk[k] + i0;
+        F[k] = wp[k] * ld8(y) + wp[k + Lf] * ld8(y + st);
+      }
+    } else {
+      for (int k = 0; k < Lf; ++k) {
+        const double* y = yk[k] + i0;
+        F[k] = wp[k] * ld8(y);
+        const int tn = k < rem ? T : T - 1;
+        for (int t = 1; t < tn; ++t) F[k] += wp[k + t * Lf] * ld8(y + t * st);
+      }
+    }
+    v8d re[H + 1], im[H + 1];
+    rdft<Lf, 1, 1>(F, G.tw.data(), re, im);
+    // X_j = qu - i qv: e = A qu^2 + B qu qv + C qv^2; bins 0 and Lf / 2 have no sine part.
+    v8d best = {};
+    for (int j : {0, H}) {
+      const v8d e = G.A[static_cast<size_t>(j)] * re[j] * re[j];
+      best = e > best ? e : best;
+    }
+    for (int j = 1; j < H; ++j) {
+      const double A = G.A[static_cast<size_t>(j)], B = G.B[static_cast<size_t>(j)],
+                   C = G.C[static_cast<size_t>(j)];
+      const v8d e = A * re[j] * re[j] - B * re[j] * im[j] + C * im[j] * im[j];
+      best = e > best ? e : best;
+    }
+    if (i_hi - i0 >= 8) {
+      __builtin_memcpy(bestE + i0, &best, sizeof best);
+    } else {
+      double out[8];
+      __builtin_memcpy(out, &best, sizeof best);
+      std::copy(out, out + (i_hi - i0), bestE + i0);
+      for (int l = i_hi - i0; l < 8; ++l) best[l] = 0;  // lanes past the last frame
+    }
+    if constexpr (!Chunks) continue;  // a range after a subtraction: the caller redoes its chunks
+    cbest = best > cbest ? best : cbest;
+    if ((i0 + 8) % kFrameChunk == 0 || i0 + 8 >= nf) {  // the chunk's maximum, as chunk_max
+      double out[8];
+      __builtin_memcpy(out, &cbest, sizeof cbest);
+      cmaxE[i0 / kFrameChunk] = max_of(out, 8);
+      cbest = v8d{};
+    }
+  }
+}
+
+template <bool Chunks>
+__attribute__((always_inline)) inline void small_lf(const BlockGeo& G, const double* const* rows,
+                                                    int a, int e, double* bestE, double* cmaxE) {
   switch (G.Lf) {
     case 1:
-      small_kernel<1>(G, Y, Ml, bestE);
+      small_kernel<1, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 2:
-      small_kernel<2>(G, Y, Ml, bestE);
+      small_kernel<2, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 4:
-      small_kernel<4>(G, Y, Ml, bestE);
+      small_kernel<4, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 8:
-      small_kernel<8>(G, Y, Ml, bestE);
+      small_kernel<8, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     case 16:
-      small_kernel<16>(G, Y, Ml, bestE);
+      small_kernel<16, Chunks>(G, rows, a, e, bestE, cmaxE);
+      break;
+    case 32:
+      small_kernel<32, Chunks>(G, rows, a, e, bestE, cmaxE);
+      break;
+    case 64:
+      small_kernel<64, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
     default:
-      small_kernel<32>(G, Y, Ml, bestE);
+      small_kernel<128, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
   }
+}
+
+// A whole block, its chunks' maxima too (cmaxE), or (cmaxE null) frames [a, e) after a
+// subtraction: two instantiations, so that the whole block's loop carries no test of which.
+PA_CLONES("default", "avx2", "avx512f")
+void small_any(const BlockGeo& G, const double* const* rows, int a, int e, double* bestE,
+               double* cmaxE) {
+  if (cmaxE)
+    small_lf<true>(G, rows, a, e, bestE, cmaxE);
+  else
+    small_lf<false>(G, rows, a, e, bestE, cmaxE);
 }
 
 }  // namespace
 
-// A small-scale block (Lf <= 32, frames every hop modules, hop dividing Lf and N): many frames at
-// a time (small_kernel); the per-frame path (a call, an FFTW execute and a short loop per frame)
-// cost several times as much at these sizes. (At Lf = 32 the DFT by definition, 8 frames to a
-// register, still beats FFTW's frame pairs, 18 vs 26 us at 64x64; at 64 it takes twice theirs.)
-void Mp1D::Impl::small(Block& b) {
-  const BlockGeo& G = *b.g;
-  const int hop = G.hop, nf = static_cast<int>(G.pos.size()), h = G.h;
-  // Frame i reads ye[hop i + m], m < T Lf, ye[t] = r((t - h) mod N). Split by t mod hop:
-  // sample hop (i + a) + c of ye is Y[c][i + a], so every lane's load is contiguous.
-  const int Ml = nf + G.T * G.Lf / hop + 8;
-  thread_local std::vector<double> Y;
-  Y.resize(static_cast<size_t>(hop) * Ml);
-  for (int c = 0; c < hop; ++c) {
-    double* y = Y.data() + static_cast<size_t>(c) * Ml;
-    int n = ((c - h) % N + N) % N;
-    for (int m = 0; m < Ml;) {
-      // runs of modules n, n + hop, ... up to the raster's end
-      const int run = std::min(Ml - m, (N - 1 - n) / hop + 1);
-      for (int k = 0; k < run; ++k) y[m + k] = r(n + k * hop);
-      m += run;
-      n = (n + run * hop) % N;
+// Strided copies dst[q] = src[stride q], q < n: stride 2 on its own, so that it vectorizes (a
+// split is made from the one of half its hop).
+PA_CLONES("default", "avx2", "avx512f")
+static void strided(const double* __restrict src, int stride, int n, double* __restrict dst) {
+  if (stride == 2) {
+    for (int q = 0; q < n; ++q) dst[q] = src[2 * q];
+  } else {
+    for (int q = 0; q < n; ++q) dst[q] = src[static_cast<size_t>(stride) * q];
+  }
+}
+
+// The residual split by module mod hop for every hop of the small blocks (Split): the rows'
+// N / hop samples, then their wrapped margins.
+void Mp1D::Impl::make_splits() {
+  splits.resize(L->splits.size());
+  for (size_t k = 0; k < L->splits.size(); ++k) {
+    const Split& sp = L->splits[k];
+    const int H = sp.hop, M = N / H;
+    Doubles& d = splits[k];
+    if (d.size() != static_cast<size_t>(H) * sp.md) d.resize(static_cast<size_t>(H) * sp.md);
+    for (int c = 0; c < H; ++c) {
+      double* row = d.data() + static_cast<size_t>(c) * sp.md + sp.fr;
+      if (sp.from >= 0) {  // r(H q + c) = r(H/2 (2 q + c / (H/2)) + c mod (H/2))
+        const Split& half = L->splits[static_cast<size_t>(sp.from)];
+        const int hh = half.hop;
+        strided(splits[static_cast<size_t>(sp.from)].data() +
+                    static_cast<size_t>(c % hh) * half.md + half.fr + c / hh,
+                2, M, row);
+      } else {
+        strided(r.data() + c, H, M, row);
+      }
+      if (sp.fr + sp.br <= M) {  // the margins are the other end's samples
+        std::copy(row + M - sp.fr, row + M, row - sp.fr);
+        std::copy(row, row + sp.br, row + M);
+      } else {  // a row shorter than its margins (a small raster): wrapped more than once
+        for (int q = -sp.fr; q < 0; ++q) row[q] = row[((q % M) + M) % M];
+        for (int q = M; q < M + sp.br; ++q) row[q] = row[q % M];
+      }
     }
   }
-  small_any(G, Y.data(), Ml, b.bestE.data());
+}
+
+// Modules n0 .. n0 + len - 1 (wrapping) of r changed: their copies in every split, row n mod hop,
+// element n / hop and the margins that repeat it (walked, not divided, per module).
+void Mp1D::Impl::split_update(int n0, int len) {
+  if (4 * len >= N) {  // a wide atom (a cosine): remade whole, by vector copies, is cheaper
+    make_splits();
+    return;
+  }
+  for (size_t k = 0; k < L->splits.size(); ++k) {
+    const Split& sp = L->splits[k];
+    const int H = sp.hop, M = N / H;
+    int n = n0, c = n0 % H, q = n0 / H;
+    for (int i = 0; i < len; ++i) {
+      double* row = splits[k].data() + static_cast<size_t>(c) * sp.md + sp.fr;
+      const double v = r(n);
+      int m = q;
+      while (m - M >= -sp.fr) m -= M;
+      for (; m < M + sp.br; m += M) row[m] = v;
+      if (++n == N) {
+        n = c = q = 0;
+      } else if (++c == H) {
+        c = 0;
+        ++q;
+      }
+    }
+  }
+}
+
+// A small-scale block (Lf <= kSmallMax, frames every hop modules, hop dividing Lf and N): eight
+// frames at a time (small_kernel) from its hop's split; the per-frame path (a call, an FFTW
+// execute and a short loop per frame) cost several times as much at these sizes. (At Lf = 32 the
+// DFT by definition still beat FFTW's frame pairs, 18 vs 26 us at 64x64; the in-register FFT
+// takes 6 us there, and 9 and 11 us at Lf = 64 and 128, where FFTW's batches took 22.)
+void Mp1D::Impl::small(Block& b, int a, int e, bool chunks) {
+  const BlockGeo& G = *b.g;
+  thread_local std::vector<const double*> rows;
+  rows.resize(static_cast<size_t>(G.hop));
+  if (G.split < 0) {
+    rows[0] = rp;
+  } else {
+    const Split& sp = L->splits[static_cast<size_t>(G.split)];
+    for (int c = 0; c < G.hop; ++c)
+      rows[static_cast<size_t>(c)] =
+          splits[static_cast<size_t>(G.split)].data() + static_cast<size_t>(c) * sp.md + sp.fr;
+  }
+  small_any(G, rows.data(), a, e, b.bestE.data(), chunks ? b.cmaxE.data() : nullptr);
 }
 
 // Frame i's input: its window's samples folded from the frame's first sample (sample m to bin
@@ -539,7 +764,7 @@ void Mp1D::Impl::fill(const Block& b, int i, double* __restrict in) const {
   const int Lf = G.Lf, T = G.T;
   const int n0 = G.n0[static_cast<size_t>(i)];
   const double* __restrict w = G.wp.data();
-  const double* __restrict rr = rp.data() + n0;  // windows never wrap in rp
+  const double* __restrict rr = rp + n0;  // windows never wrap in rp
   thread_local std::vector<double> rot;
   if (!(G.s < kInf)) {
     // The cosines: one frame, a window of ones, Lf = N. Folded from module 0 instead of n0: the
@@ -590,7 +815,7 @@ void Mp1D::Impl::frame_energies(const Block& b, int i, const cd* Xc, double* __r
       e[j] = A[j] * qu * qu + B[j] * qu * qv + C[j] * qv * qv;
     }
   } else if (!Xc) {
-    const double* __restrict rr = rp.data() + n0;
+    const double* __restrict rr = rp + n0;
     const int Lw = G.Lw;
     for (int j = 0; j < nb; ++j) {
       const double* __restrict tc = G.tc.data() + static_cast<size_t>(j) * Lw;
@@ -902,14 +1127,17 @@ MpMatch Mp1D::refine(const MpMatch& m0) const {
 
 void Mp1D::subtract(int n0, const double* delta, int len) {
   auto& I = *impl_;
-  const int N = I.N, pad = I.L->pad;
+  const int N = I.N, pad = I.L->pad, front = I.L->front;
   int n = ((n0 % N) + N) % N;
   const int c0 = n;
   for (int i = 0; i < len; ++i) {
     I.r(n) -= delta[i];
-    for (int k = n; k < N + pad; k += N) I.rp[static_cast<size_t>(k)] = I.r(n);
+    int k = n;  // its first copy at or after -front (no division per sample: the margins are short)
+    while (k - N >= -front) k -= N;
+    for (; k < N + pad; k += N) I.rp[k] = I.r(n);
     if (++n == N) n = 0;
   }
+  I.split_update(c0, len);
   thread_local std::vector<int> touched;
   for (auto& b : I.blocks) {
     const BlockGeo& G = *b.g;
@@ -932,7 +1160,16 @@ void Mp1D::subtract(int n0, const double* delta, int len) {
       const int q0 = plo >= 0 ? (plo + G.hop - 1) / G.hop : -((-plo) / G.hop);
       for (int q = q0; q * G.hop <= phi; ++q) touched.push_back(((q * G.hop) % N + N) % N / G.hop);
     }
-    for (int i : touched) I.frame(b, i);
+    if (G.small) {  // the touched runs (at most two: wrapped) eight frames at a time
+      for (size_t t = 0; t < touched.size();) {
+        size_t u = t + 1;
+        while (u < touched.size() && touched[u] == touched[u - 1] + 1) ++u;
+        I.small(b, touched[t], touched[u - 1] + 1, false);
+        t = u;
+      }
+    } else {
+      for (int i : touched) I.frame(b, i);
+    }
     int last = -1;
     for (int i : touched) {
       const int c = i / Impl::kChunk;

@@ -242,8 +242,8 @@ TEST(Models, Mp1DLocalUpdatesEqualAFreshEngine) {
 }
 
 // At the benchmark's size the engine's match is the dictionary's maximum, one scale at a time
-// (each block's own path: the small blocks' SIMD DFTs, the FFT blocks' frame pairs, the
-// cosines): every atom of the scale (its rules written out here: positions round(s / 2) apart,
+// (each block's own path: the small blocks' in-register FFTs, the cosines' FFTW transform):
+// every atom of the scale (its rules written out here: positions round(s / 2) apart,
 // frequencies j / Lf, Lf the power of two >= 2 s, or N / 2 where the envelope wraps) fitted one
 // by one by Mp1D::fit's direct sums, none of the engine's folds, DFTs or FFTs.
 TEST(Models, Mp1DMatchIsTheDictionaryMaximumAt4096Modules) {
