@@ -107,7 +107,11 @@ static void BM_Mp2dFirstTermThreads(benchmark::State& st) {
   }
   pp::set_mp_threads(threads);
 }
-// Per-term cost after the first: the engine is built once outside the timing loop.
+// Per-term cost after the first: the engine is built once outside the timing loop, and reset to
+// the shape (outside the timing) every kPlanTerms terms, so the average is over the first terms
+// of a plan, not over however many terms the benchmark's iteration count reaches (thousands on
+// a 64x64 shape: a residual down to noise, where every atom is array-wide).
+constexpr int kPlanTerms = 256;
 template <bool TwoD, bool Pursuit>
 static void BM_MpNextTerm(benchmark::State& st) {
   const int side = static_cast<int>(st.range(0));
@@ -119,7 +123,17 @@ static void BM_MpNextTerm(benchmark::State& st) {
     m2 = std::make_unique<pp::Mp2D>(f, side, side);
   else
     m1 = std::make_unique<pp::Mp1D>(f);
+  int k = 0;
   for (auto _ : st) {
+    if (++k == kPlanTerms) {
+      st.PauseTiming();
+      if (TwoD)
+        m2->reset(f);
+      else
+        m1->reset(f);
+      k = 0;
+      st.ResumeTiming();
+    }
     if (!TwoD) {
       pp::MpMatch m = m1->match();
       if (Pursuit) m = m1->refine(m);

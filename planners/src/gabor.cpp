@@ -2,7 +2,9 @@
 #include "pinarray/planners/gabor.hpp"
 
 #include <algorithm>  // std::clamp, std::min
-#include <cmath>      // std::exp, std::floor, std::atan2
+#include <cmath>      // std::exp, std::floor, std::atan2, std::cos, std::sin
+#include <complex>    // std::complex
+#include <vector>     // std::vector
 
 #include "pinarray/planners/quantize.hpp"  // make_msg, gabor1d_w
 
@@ -80,14 +82,25 @@ Rect gabor2d_rect(double s, double px, double py, int rows, int cols) {
 }
 
 void gabor2d_eval(const Gabor2D& g, const Rect& r, std::vector<double>& out) {
+  // Separable: a G(x - px) G(y - py) cos(2 pi (kx x + ky y + phi)) = Re(cx_x cy_y) with
+  // cx = G(x - px) e^{2 pi i kx x} and cy = a G(y - py) e^{2 pi i (ky y + phi)}: an exp and a
+  // sincos per row and column, not a cos per module (a tenth of a pursuit term at 64x64).
   out.resize(static_cast<size_t>(r.w * r.h));
+  thread_local std::vector<std::complex<double>> cx;
+  cx.resize(static_cast<size_t>(r.w));
+  for (int i = 0; i < r.w; ++i) {
+    const int x = r.x0 + i;
+    const double gx = gauss_pi(x - g.px, g.s), th = 2 * kPi * g.kx * x;
+    cx[static_cast<size_t>(i)] = {gx * std::cos(th), gx * std::sin(th)};
+  }
   for (int j = 0; j < r.h; ++j) {
     const int y = r.y0 + j;
-    const double ey = gauss_pi(y - g.py, g.s);
+    const double gy = g.a * gauss_pi(y - g.py, g.s), th = 2 * kPi * (g.ky * y + g.phi);
+    const std::complex<double> cy{gy * std::cos(th), gy * std::sin(th)};  // a may be negative
+    double* o = out.data() + static_cast<size_t>(j * r.w);
     for (int i = 0; i < r.w; ++i) {
-      const int x = r.x0 + i;
-      out[static_cast<size_t>(j * r.w + i)] =
-          g.a * gauss_pi(x - g.px, g.s) * ey * std::cos(2 * kPi * (g.kx * x + g.ky * y + g.phi));
+      const std::complex<double> c = cx[static_cast<size_t>(i)];
+      o[i] = c.real() * cy.real() - c.imag() * cy.imag();
     }
   }
 }

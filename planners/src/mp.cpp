@@ -1055,18 +1055,26 @@ MpMatch Mp1D::fit(double s, double p, double xi) const {
     m.energy = f.energy;
     return m;
   }
-  thread_local std::vector<double> rr, ee, th;
-  rr.resize(static_cast<size_t>(sp.len));
-  ee.resize(static_cast<size_t>(sp.len));
-  th.resize(static_cast<size_t>(sp.len));
+  // The cosines and the envelopes as wide as the period: the envelope module by module, the
+  // carrier by rotation (re-seeded every 64 modules and where the raster wraps). A sincos per
+  // module made the pursuit of one cosine (4,096 modules, ~24 trials) cost milliseconds.
+  const bool flat = !(s < kInf);
+  const cd rot = std::polar(1.0, 2 * kPi * xi);
+  double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
   int n = sp.n0;
+  cd z = 0;
   for (int i = 0; i < sp.len; ++i) {
-    rr[static_cast<size_t>(i)] = impl_->r(n);
-    ee[static_cast<size_t>(i)] = gabor1d_env(s, p, n, N);
-    th[static_cast<size_t>(i)] = xi * n;
+    z = (i % 64 == 0 || n == 0) ? std::polar(1.0, 2 * kPi * xi * n) : z * rot;
+    const double e = flat ? 1.0 : gabor1d_env(s, p, n, N);
+    const double u = e * z.real(), v = e * z.imag(), r = impl_->r(n);
+    qu += r * u;
+    qv += r * v;
+    uu += u * u;
+    vv += v * v;
+    uv += u * v;
     if (++n == N) n = 0;
   }
-  const PhaseFit f = fit_phase(rr.data(), ee.data(), th.data(), sp.len);
+  const PhaseFit f = solve_phase(qu, qv, uu, vv, uv);
   MpMatch m;
   m.atom = {f.a, s, p, xi, f.phi};
   m.energy = f.energy;
