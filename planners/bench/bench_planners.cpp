@@ -50,8 +50,8 @@ static void BM_Mp1dFirstTerm(benchmark::State& st) {
 // the CPU time shown is the whole process's. Idle: 2 ms without work before each shape, so the
 // pool's threads have gone to sleep and must be woken (a planner service's first shape after a
 // pause); back to back they are still spinning.
-template <bool Idle>
-static void BM_Mp1dFirstTermThreads(benchmark::State& st) {
+template <bool TwoD, bool Idle>
+static void first_term_threads(benchmark::State& st) {
   const int side = static_cast<int>(st.range(0));
   const Eigen::VectorXd f = random_shape(side, side);
   const int threads = pp::mp_threads();
@@ -62,10 +62,19 @@ static void BM_Mp1dFirstTermThreads(benchmark::State& st) {
       std::this_thread::sleep_for(std::chrono::milliseconds(2));
       st.ResumeTiming();
     }
-    pp::Mp1D mp(f);
-    benchmark::DoNotOptimize(mp.match());
+    if (TwoD) {
+      pp::Mp2D mp(f, side, side);
+      benchmark::DoNotOptimize(mp.match());
+    } else {
+      pp::Mp1D mp(f);
+      benchmark::DoNotOptimize(mp.match());
+    }
   }
   pp::set_mp_threads(threads);
+}
+template <bool Idle>
+static void BM_Mp1dFirstTermThreads(benchmark::State& st) {
+  first_term_threads<false, Idle>(st);
 }
 // The same with the dictionary's tables built inside the timing (a process's first shape of
 // this size; FFTW's plans stay cached, like wisdom).
@@ -92,20 +101,7 @@ static void BM_Mp2dFirstTerm(benchmark::State& st) {
 // block, the one-core figure), wall time; Idle: 2 ms without work before each shape.
 template <bool Idle>
 static void BM_Mp2dFirstTermThreads(benchmark::State& st) {
-  const int side = static_cast<int>(st.range(0));
-  const Eigen::VectorXd f = random_shape(side, side);
-  const int threads = pp::mp_threads();
-  pp::set_mp_threads(static_cast<int>(st.range(1)));
-  for (auto _ : st) {
-    if (Idle) {
-      st.PauseTiming();
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      st.ResumeTiming();
-    }
-    pp::Mp2D mp(f, side, side);
-    benchmark::DoNotOptimize(mp.match());
-  }
-  pp::set_mp_threads(threads);
+  first_term_threads<true, Idle>(st);
 }
 // Per-term cost after the first: the engine is built once outside the timing loop, and reset to
 // the shape (outside the timing) every kPlanTerms terms, so the average is over the first terms

@@ -627,30 +627,15 @@ template <bool Chunks>
 __attribute__((always_inline)) inline void small_lf(const BlockGeo& G, const double* const* rows,
                                                     int a, int e, double* bestE, double* cmaxE) {
   switch (G.Lf) {
-    case 1:
-      small_kernel<1, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    case 2:
-      small_kernel<2, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    case 4:
-      small_kernel<4, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    case 8:
-      small_kernel<8, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    case 16:
-      small_kernel<16, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    case 32:
-      small_kernel<32, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    case 64:
-      small_kernel<64, Chunks>(G, rows, a, e, bestE, cmaxE);
-      break;
-    default:
+    default:  // 128
       small_kernel<128, Chunks>(G, rows, a, e, bestE, cmaxE);
       break;
+#define PA_SMALL(n)                                       \
+  case n:                                                 \
+    small_kernel<n, Chunks>(G, rows, a, e, bestE, cmaxE); \
+    break;
+      PA_SMALL(1) PA_SMALL(2) PA_SMALL(4) PA_SMALL(8) PA_SMALL(16) PA_SMALL(32) PA_SMALL(64)
+#undef PA_SMALL
   }
 }
 
@@ -1014,6 +999,22 @@ void Mp1D::reset(const Eigen::VectorXd& residual) {
   impl_->set(residual);
 }
 
+namespace {
+// The least-squares sums of a residual on e cos, e sin (carrier z = e^{i theta}), module by module.
+struct PhaseSums {
+  double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
+  void add(double r, double e, cd z) {
+    const double u = e * z.real(), v = e * z.imag();
+    qu += r * u;
+    qv += r * v;
+    uu += u * u;
+    vv += v * v;
+    uv += u * v;
+  }
+  PhaseFit solve() const { return solve_phase(qu, qv, uu, vv, uv); }
+};
+}  // namespace
+
 MpMatch Mp1D::fit(double s, double p, double xi) const {
   const int N = impl_->N;
   const Span sp = gabor1d_span(s, p, N);
@@ -1031,15 +1032,9 @@ MpMatch Mp1D::fit(double s, double p, double xi) const {
     int n = sp.n0;
     cd z = std::polar(1.0, 2 * kPi * xi * n);
     const cd rot = std::polar(1.0, 2 * kPi * xi);
-    double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
+    PhaseSums q;
     for (int i = 0; i < sp.len; ++i) {
-      const double e = std::abs(d) < cut ? g : 0.0;
-      const double u = e * z.real(), v = e * z.imag();
-      qu += rr[n] * u;
-      qv += rr[n] * v;
-      uu += u * u;
-      vv += v * v;
-      uv += u * v;
+      q.add(rr[n], std::abs(d) < cut ? g : 0.0, z);
       g *= rg;
       rg *= qg;
       d += 1;
@@ -1049,7 +1044,7 @@ MpMatch Mp1D::fit(double s, double p, double xi) const {
         z = 1.0;
       }
     }
-    const PhaseFit f = solve_phase(qu, qv, uu, vv, uv);
+    const PhaseFit f = q.solve();
     MpMatch m;
     m.atom = {f.a, s, p, xi, f.phi};
     m.energy = f.energy;
@@ -1060,21 +1055,15 @@ MpMatch Mp1D::fit(double s, double p, double xi) const {
   // module made the pursuit of one cosine (4,096 modules, ~24 trials) cost milliseconds.
   const bool flat = !(s < kInf);
   const cd rot = std::polar(1.0, 2 * kPi * xi);
-  double qu = 0, qv = 0, uu = 0, vv = 0, uv = 0;
+  PhaseSums q;
   int n = sp.n0;
   cd z = 0;
   for (int i = 0; i < sp.len; ++i) {
     z = (i % 64 == 0 || n == 0) ? std::polar(1.0, 2 * kPi * xi * n) : z * rot;
-    const double e = flat ? 1.0 : gabor1d_env(s, p, n, N);
-    const double u = e * z.real(), v = e * z.imag(), r = impl_->r(n);
-    qu += r * u;
-    qv += r * v;
-    uu += u * u;
-    vv += v * v;
-    uv += u * v;
+    q.add(impl_->r(n), flat ? 1.0 : gabor1d_env(s, p, n, N), z);
     if (++n == N) n = 0;
   }
-  const PhaseFit f = solve_phase(qu, qv, uu, vv, uv);
+  const PhaseFit f = q.solve();
   MpMatch m;
   m.atom = {f.a, s, p, xi, f.phi};
   m.energy = f.energy;
