@@ -42,3 +42,4 @@ target_compile_options(bench_planners PRIVATE ${PINARRAY_WARNINGS})
 # about is never used across a call.
 set_source_files_properties(src/mp.cpp PROPERTIES COMPILE_OPTIONS "-O3;-Wno-psabi")
 set_source_files_properties(src/mp2d.cpp PROPERTIES COMPILE_OPTIONS "-O3;-Wno-psabi")
+set_source_files_properties(src/quantize.cpp PROPERTIES COMPILE_OPTIONS "-Wno-psabi")

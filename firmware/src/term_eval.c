@@ -636,8 +636,7 @@ typedef char pa_assert_form_order[(PA_K_T_WAVE - PA_K_T_DCT1D == 5) ? 1 : -1];
 /* A pa_msg term is evaluated as the frame that carries it: its fields packed into the data
  * bytes (each taken modulo its width, as pa_encode does for fields in range), so the host's
  * prediction and the module run the very same code. */
-int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
-  uint8_t d[8];
+uint8_t pa_term_data(const pa_msg* t, uint8_t d[8]) {
   uint32_t v;
   const int32_t* f = t->f;
   uint8_t i;
@@ -693,7 +692,13 @@ int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
     default:
       return 0;
   }
-  return pa_eval_data(g, (uint8_t)(t->kind - PA_K_T_DCT1D + 1u), d);
+  return (uint8_t)(t->kind - PA_K_T_DCT1D + 1u);
+}
+
+int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
+  uint8_t d[8];
+  const uint8_t form = pa_term_data(t, d);
+  return form ? pa_eval_data(g, form, d) : 0;
 }
 
 #ifndef __AVR__

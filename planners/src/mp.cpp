@@ -1224,9 +1224,10 @@ struct Mp1DEngine {
     pa_msg alt = msg;
     alt.f[PA_T_GABOR1D_PHI] = gabor1d_fields(g2, N).f[PA_T_GABOR1D_PHI];
     std::vector<int32_t> c2;
-    fit_amplitude(msg, PA_T_GABOR1D_A, rhu, eval, c);
-    fit_amplitude(alt, PA_T_GABOR1D_A, rhu, eval, c2);
-    if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
+    const double e_msg = fit_amplitude(msg, PA_T_GABOR1D_A, rhu, eval, c);
+    // Often the re-fitted phase is the rounded one: the same frame needs no second fit.
+    if (alt.f[PA_T_GABOR1D_PHI] != msg.f[PA_T_GABOR1D_PHI] &&
+        fit_amplitude(alt, PA_T_GABOR1D_A, rhu, eval, c2) < e_msg) {
       msg = alt;
       c.swap(c2);
     }

@@ -1079,9 +1079,10 @@ struct Mp2DEngine {
       q.pred.eval_rect(mm, rc.x0, rc.y0, rc.w, rc.h, o);
     };
     std::vector<int32_t> c2;
-    fit_amplitude(msg, PA_T_GABOR2D_A, rhu, eval, c);
-    fit_amplitude(alt, PA_T_GABOR2D_A, rhu, eval, c2);
-    if (sse_hu(rhu, c2) < sse_hu(rhu, c)) {
+    const double e_msg = fit_amplitude(msg, PA_T_GABOR2D_A, rhu, eval, c);
+    // Often the re-fitted phase is the rounded one: the same frame needs no second fit.
+    if (alt.f[PA_T_GABOR2D_PHI] != msg.f[PA_T_GABOR2D_PHI] &&
+        fit_amplitude(alt, PA_T_GABOR2D_A, rhu, eval, c2) < e_msg) {
       msg = alt;
       c.swap(c2);
     }

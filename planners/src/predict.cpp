@@ -3,6 +3,8 @@
 
 #include <stdexcept>  // std::invalid_argument
 
+#include "pinarray/term_eval.h"  // pa_eval, pa_eval_data, pa_term_data
+
 namespace pinarray::planners {
 
 Predictor::Predictor(int rows, int cols) : rows_(rows), cols_(cols) {
@@ -39,9 +41,12 @@ void Predictor::apply(const pa_msg& m) {
 void Predictor::eval_range(const pa_msg& m, int n0, int len, std::vector<int32_t>& out) const {
   const int N = size();
   out.resize(static_cast<size_t>(len));
+  // Packed once for all the modules: pa_eval(g, m) is pa_eval_data of these bytes.
+  uint8_t d[8];
+  const uint8_t form = pa_term_data(&m, d);
   int n = ((n0 % N) + N) % N;
   for (int i = 0; i < len; ++i) {
-    out[static_cast<size_t>(i)] = pa_eval(&geom_[static_cast<size_t>(n)], &m);
+    out[static_cast<size_t>(i)] = form ? pa_eval_data(&geom_[static_cast<size_t>(n)], form, d) : 0;
     if (++n == N) n = 0;
   }
 }
@@ -58,13 +63,17 @@ void Predictor::add_range(int n0, const std::vector<int32_t>& c) {
 void Predictor::eval_rect(const pa_msg& m, int x0, int y0, int w, int h,
                           std::vector<int32_t>& out) const {
   out.assign(static_cast<size_t>(w * h), 0);
+  uint8_t d[8];
+  const uint8_t form = pa_term_data(&m, d);
+  if (!form) return;
   for (int j = 0; j < h; ++j) {
     const int y = y0 + j;
     if (y < 0 || y >= rows_) continue;
     for (int i = 0; i < w; ++i) {
       const int x = x0 + i;
       if (x < 0 || x >= cols_) continue;
-      out[static_cast<size_t>(j * w + i)] = pa_eval(&geom_[static_cast<size_t>(y * cols_ + x)], &m);
+      out[static_cast<size_t>(j * w + i)] =
+          pa_eval_data(&geom_[static_cast<size_t>(y * cols_ + x)], form, d);
     }
   }
 }

@@ -2,12 +2,14 @@
 #include "pinarray/planners/quantize.hpp"
 
 #include <algorithm>  // std::clamp
-#include <cmath>      // std::lround, std::sqrt, std::log2
-#include <cstring>    // std::memset
+#include <cmath>      // std::floor, std::lround, std::sqrt, std::log2
+#include <cstring>    // std::memcpy, std::memset
 #include <stdexcept>  // std::logic_error
 #include <string>     // std::to_string
 
 #include "pinarray/term_eval.h"  // pa_amp_scale, PA_AMP_UNIT
+
+#include "simd.hpp"  // PA_CLONES
 
 namespace pinarray::planners {
 
@@ -98,29 +100,14 @@ static double sse(const std::vector<double>& r, const std::vector<int32_t>& c) {
   return s;
 }
 
-void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
-                   const EvalFn& eval, std::vector<int32_t>& contrib) {
-  // The contribution is linear in the amplitude up to the modules' rounding: a least-squares
-  // start from the unit-stroke basis, then the exact search over neighbouring raw values. Every
-  // kind but the wave ends in the modules' rounding of A times a value independent of A, so the
-  // term is evaluated once, at A = PA_AMP_UNIT, and each amplitude tried is that scaled
-  // (pa_amp_scale: the modules' value, tested), not evaluated again at every module (the
-  // evaluations were most of a quantized mp2d plan).
-  const bool scalable = m.kind != PA_K_T_WAVE;
-  thread_local std::vector<int32_t> unit, b, c;
-  if (scalable) {
-    m.f[amp_field] = PA_AMP_UNIT;
-    eval(m, unit);
-  }
+// The wave's value is not a rounding of A times something independent of A: every amplitude
+// tried is evaluated.
+static double fit_amplitude_eval(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
+                                 const EvalFn& eval, std::vector<int32_t>& contrib) {
+  thread_local std::vector<int32_t> b, c;
   auto value = [&](int32_t a, std::vector<int32_t>& out) {
-    if (!scalable) {
-      m.f[amp_field] = a;
-      eval(m, out);
-      return;
-    }
-    out.resize(unit.size());
-    for (size_t i = 0; i < unit.size(); ++i)
-      out[i] = pa_amp_scale(static_cast<int16_t>(a), unit[i]);
+    m.f[amp_field] = a;
+    eval(m, out);
   };
   value(kAmpPerStroke, b);
   double rb = 0.0, bb = 0.0;
@@ -131,7 +118,7 @@ void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual
   if (bb == 0.0) {
     m.f[amp_field] = 0;
     contrib.assign(b.size(), 0);
-    return;
+    return sse(residual_hu, contrib);
   }
   int32_t a =
       static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * rb / bb), -32768.0, 32767.0));
@@ -154,6 +141,107 @@ void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual
     }
   }
   m.f[amp_field] = a;
+  return best;
+}
+
+namespace {
+
+typedef double v4d __attribute__((vector_size(32)));
+__attribute__((always_inline)) inline v4d ld4(const double* p) {
+  v4d v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+// The modules' value at amplitude a from the unit value u (pa_amp_scale's floor((a u + 2^12) /
+// 2^13)) in double, four lanes at a time: a u is exact (|a u| < 2^36), the division by 2^13 is
+// exact, and the floor is the round to nearest of adding and removing 1.5 * 2^52 (exact for
+// |x| < 2^51; GCC does not fold it without -ffast-math), minus one where that rounded up.
+// Only the choice of A uses it; the contribution kept is pa_amp_scale's.
+__attribute__((always_inline)) inline v4d scaled4(v4d a, v4d u) {
+  const double M = 6755399441055744.0;  // 1.5 * 2^52
+  const v4d x = (a * u + 4096.0) * (1.0 / 8192.0);
+  const v4d rn = (x + M) - M;
+  return rn > x ? rn - 1.0 : rn;
+}
+
+// Sums for amplitude a over n modules: sum (r - v)^2, and (for the least-squares start)
+// sum r v and sum v^2, v the scaled unit values u. Four lanes, then the lanes in order: the
+// same sums on every machine.
+struct AmpSums {
+  double sse = 0, rv = 0, vv = 0;
+};
+PA_CLONES("default", "avx2")
+AmpSums amp_sums(double a, const double* u, const double* r, size_t n) {
+  v4d e4 = {0, 0, 0, 0}, rv4 = e4, vv4 = e4;
+  const v4d a4 = a + v4d{};
+  size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const v4d v = scaled4(a4, ld4(u + i)), ri = ld4(r + i), d = ri - v;
+    e4 += d * d;
+    rv4 += ri * v;
+    vv4 += v * v;
+  }
+  AmpSums s;
+  for (int l = 0; l < 4; ++l) {
+    s.sse += e4[l];
+    s.rv += rv4[l];
+    s.vv += vv4[l];
+  }
+  for (; i < n; ++i) {
+    const double v = std::floor((a * u[i] + 4096.0) * (1.0 / 8192.0)), d = r[i] - v;
+    s.sse += d * d;
+    s.rv += r[i] * v;
+    s.vv += v * v;
+  }
+  return s;
+}
+
+}  // namespace
+
+double fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
+                     const EvalFn& eval, std::vector<int32_t>& contrib) {
+  if (m.kind == PA_K_T_WAVE) return fit_amplitude_eval(m, amp_field, residual_hu, eval, contrib);
+  // The contribution is linear in the amplitude up to the modules' rounding: a least-squares
+  // start from the unit-stroke basis, then the exact search over neighbouring raw values. Every
+  // kind but the wave ends in the modules' rounding of A times a value independent of A, so the
+  // term is evaluated once, at A = PA_AMP_UNIT, and each amplitude tried is that scaled (the
+  // evaluations were most of a quantized mp2d plan), its error summed without storing it.
+  thread_local std::vector<int32_t> unit;
+  thread_local std::vector<double> u;
+  m.f[amp_field] = PA_AMP_UNIT;
+  eval(m, unit);
+  const size_t n = unit.size();
+  u.resize(n);
+  for (size_t i = 0; i < n; ++i) u[i] = unit[i];
+  const double* r = residual_hu.data();
+  const AmpSums b = amp_sums(kAmpPerStroke, u.data(), r, n);
+  if (b.vv == 0.0) {  // zero at every module: amplitude 0 is all there is
+    m.f[amp_field] = 0;
+    contrib.assign(n, 0);
+    return b.sse;
+  }
+  int32_t a =
+      static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * b.rv / b.vv), -32768.0, 32767.0));
+  double best = amp_sums(a, u.data(), r, n).sse;
+  for (int dir : {-1, 1}) {
+    for (int step = 1; step <= 8; ++step) {
+      const int32_t cand = a + dir * step;
+      if (cand < -32768 || cand > 32767) break;
+      const double e = amp_sums(cand, u.data(), r, n).sse;
+      if (e < best) {
+        best = e;
+        a = cand;
+        step = 0;  // keep walking from the new best
+      } else {
+        break;
+      }
+    }
+  }
+  m.f[amp_field] = a;
+  contrib.resize(n);
+  for (size_t i = 0; i < n; ++i) contrib[i] = pa_amp_scale(static_cast<int16_t>(a), unit[i]);
+  return best;
 }
 
 }  // namespace pinarray::planners

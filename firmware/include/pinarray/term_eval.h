@@ -48,6 +48,12 @@ int32_t pa_eval(const pa_geom* g, const pa_msg* term);
  * pa_eval(g, m) for m = pa_decode(frame) (tested over random frames). */
 int32_t pa_eval_data(const pa_geom* g, uint8_t form, const uint8_t* data);
 
+/* A term's 8 data bytes as its frame carries them (fields modulo their widths, as pa_encode
+ * packs fields in range) and its form for pa_eval_data; 0 for a kind that is not a term (d then
+ * unspecified). pa_eval(g, m) is pa_eval_data(g, form, d): a host evaluating one term at many
+ * modules packs it once. */
+uint8_t pa_term_data(const pa_msg* term, uint8_t d[8]);
+
 #ifndef __AVR__
 /* Host only (the planners' amplitude search). For every term kind but the wave the value at
  * amplitude A is floor((A r + 2^12) / 2^13), r the value at A = PA_AMP_UNIT = 2^13 (exact

@@ -36,9 +36,10 @@ void check_frame(const pa_msg& m);
 
 // Choose the raw amplitude field (index amp_field) minimising the squared error between the
 // residual (hu, over some support) and the exact contribution eval(m) computed by pa_eval over the
-// same support. Leaves the best amplitude in m and its contribution in contrib.
+// same support. Leaves the best amplitude in m and its contribution in contrib; returns that
+// squared error (hu^2).
 using EvalFn = std::function<void(const pa_msg&, std::vector<int32_t>&)>;
-void fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
-                   const EvalFn& eval, std::vector<int32_t>& contrib);
+double fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
+                     const EvalFn& eval, std::vector<int32_t>& contrib);
 
 }  // namespace pinarray::planners
