@@ -792,12 +792,15 @@ namespace {
 struct AxisFit {
   int o = 0, n = 0;
   std::vector<cd> w;
+  std::vector<double> wr, wi;  // w's real and imaginary parts, for the 4-lane row sums
   double S = 0;
   cd Z = 0;
   void set(double s, double p, double k, int o0, int n0) {
     o = o0;
     n = n0;
     w.resize(static_cast<size_t>(n));
+    wr.resize(static_cast<size_t>(n));
+    wi.resize(static_cast<size_t>(n));
     S = 0;
     Z = 0;
     // The carrier by rotation and the envelope by its ratio recurrence (g(d + 1) = g(d) q,
@@ -822,6 +825,8 @@ struct AxisFit {
       gr *= q;
       q *= c2;
       w[static_cast<size_t>(i)] = g * e;
+      wr[static_cast<size_t>(i)] = g * e.real();
+      wi[static_cast<size_t>(i)] = g * e.imag();
       S += g * g;
       Z += g * g * std::conj(e * e);
     }
@@ -842,12 +847,26 @@ Mp2DMatch fit_from(const AxisFit& fx, const AxisFit& fy, cd X, double s, double 
   return m;
 }
 
-// sum_i fx.w[i] r(y, fx.o + i): the atom's x sum along row y.
-cd row_sum(const AxisFit& fx, const double* r, int cols, int y) {
-  const double* row = r + static_cast<size_t>(y) * static_cast<size_t>(cols) + fx.o;
-  cd t = 0;
-  for (int i = 0; i < fx.n; ++i) t += fx.w[static_cast<size_t>(i)] * row[i];
-  return t;
+// sum_i fx.w[i] r(y, fx.o + i): the atom's x sum along row y, four lanes at a time and the
+// lanes in order (the same sum on every machine). The pursuit's envelope trials sum a whole
+// atom's area this way: a complex accumulator was half of a pursuit step.
+PA_MP2D_HOT cd row_sum(const AxisFit& fx, const double* r, int cols, int y) {
+  const double* __restrict row = r + static_cast<size_t>(y) * static_cast<size_t>(cols) + fx.o;
+  const double* __restrict wr = fx.wr.data();
+  const double* __restrict wi = fx.wi.data();
+  v4d tr = {0, 0, 0, 0}, ti = tr;
+  int i = 0;
+  for (; i + 4 <= fx.n; i += 4) {
+    const v4d v = ld4(row + i);
+    tr += ld4(wr + i) * v;
+    ti += ld4(wi + i) * v;
+  }
+  double sr = (tr[0] + tr[1]) + (tr[2] + tr[3]), si = (ti[0] + ti[1]) + (ti[2] + ti[3]);
+  for (; i < fx.n; ++i) {
+    sr += wr[i] * row[i];
+    si += wi[i] * row[i];
+  }
+  return {sr, si};
 }
 
 }  // namespace
