@@ -702,6 +702,46 @@ int32_t pa_eval(const pa_geom* g, const pa_msg* t) {
 }
 
 #ifndef __AVR__
+/* pa_eval_gabor2d over a rectangle, its two envelope factors and two phase bytes once per
+ * column and per row: the same primitives in the same order per module (the byte sum of the
+ * phase is modulo 256 whatever the grouping). Columns and rows beyond 256 cannot occur: the
+ * caller's geometry is a valid array's. */
+void pa_eval_gabor2d_rect(const uint8_t* d, const pa_geom* geom, uint16_t x0, uint16_t y0,
+                          uint16_t w, uint16_t h, int32_t* out) {
+  const int16_t a = (int16_t)PA_U16(d, 0);
+  const uint8_t ew = d[2], ky = d[3], kx = (uint8_t)((PA_U16(d, 6) >> 2) & 0x7Fu);
+  const uint16_t px = (uint16_t)(PA_U16(d, 4) & 0x01FFu);
+  const uint16_t py = (uint16_t)((PA_U16(d, 5) >> 1) & 0x01FFu);
+  const uint8_t phi2 = (uint8_t)((uint8_t)(d[7] >> 1) << 1);
+  const uint16_t cols = geom[0].cols;
+  const uint16_t mh = ew ? (uint16_t)PA_ROM_I16((const int16_t*)&pa_gabor2d_scale_table[ew]) : 0u;
+  int16_t gx[256], gy;
+  uint8_t tx[256], ty;
+  uint16_t i, j;
+  for (i = 0; i < w; ++i) {
+    const pa_geom* g = &geom[(uint32_t)y0 * cols + x0 + i];
+    gx[i] = ew ? pa_gauss_half(pa_absdiff((int16_t)g->x2, (int16_t)px), mh) : (int16_t)32767;
+    tx[i] = (uint8_t)(kx * g->x);
+  }
+  for (j = 0; j < h; ++j) {
+    const pa_geom* g = &geom[(uint32_t)(y0 + j) * cols + x0];
+    int32_t* o = out + (uint32_t)j * w;
+    gy = ew ? pa_gauss_half(pa_absdiff((int16_t)g->y2, (int16_t)py), mh) : (int16_t)32767;
+    ty = (uint8_t)((uint8_t)(ky * g->y) + phi2);
+    for (i = 0; i < w; ++i) {
+      int16_t env = 32767;
+      if (ew) {
+        if (gx[i] == 0 || gy == 0) {
+          o[i] = 0;
+          continue;
+        }
+        env = pa_mul_q15(gx[i], gy);
+      }
+      o[i] = pa_amp_cos(a, pa_mul_q15(pa_cos_turns((uint8_t)(tx[i] + ty)), env), 0);
+    }
+  }
+}
+
 /* Every term but the wave ends in pa_amp_cos(a, c, w) = floor((a c 2^w + 2^12) / 2^13), and
  * its value at a = 2^13 is r = c 2^w exactly, so the scaling needs neither c nor w (64 bits:
  * |a c 2^w| reaches 2^32; floor division spelled out, as >> of a negative value is not C99's). */

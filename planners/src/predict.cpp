@@ -3,7 +3,7 @@
 
 #include <stdexcept>  // std::invalid_argument
 
-#include "pinarray/term_eval.h"  // pa_eval, pa_eval_data, pa_term_data
+#include "pinarray/term_eval.h"  // pa_eval, pa_eval_data, pa_term_data, pa_eval_gabor2d_rect
 
 namespace pinarray::planners {
 
@@ -66,6 +66,13 @@ void Predictor::eval_rect(const pa_msg& m, int x0, int y0, int w, int h,
   uint8_t d[8];
   const uint8_t form = pa_term_data(&m, d);
   if (!form) return;
+  if (m.kind == PA_K_T_GABOR2D && x0 >= 0 && y0 >= 0 && x0 + w <= cols_ && y0 + h <= rows_) {
+    // Inside the array (mp2d's supports always are): the envelope per row and per column.
+    if (w > 0 && h > 0)
+      pa_eval_gabor2d_rect(d, geom_.data(), static_cast<uint16_t>(x0), static_cast<uint16_t>(y0),
+                           static_cast<uint16_t>(w), static_cast<uint16_t>(h), out.data());
+    return;
+  }
   for (int j = 0; j < h; ++j) {
     const int y = y0 + j;
     if (y < 0 || y >= rows_) continue;

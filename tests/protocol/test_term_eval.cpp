@@ -8,9 +8,9 @@
 #include <utility>    // std::pair
 #include <vector>     // std::vector
 
-#include "pinarray/term_eval.h"  // pa_eval, pa_geom_init, pa_amp_scale, pa_cos_q15, pa_gauss_q15
-#include "reference_eval.hpp"    // reference_eval
-#include "random_term.hpp"       // testing_pa::random_term
+#include "pinarray/term_eval.h"  // pa_eval, pa_eval_gabor2d_rect, pa_term_data, pa_geom_init, pa_amp_scale, pa_*_q15
+#include "reference_eval.hpp"  // reference_eval
+#include "random_term.hpp"     // testing_pa::random_term
 
 namespace {
 
@@ -183,3 +183,42 @@ TEST(TermEvalKinds, NonTermsContributeNothing) {
 }
 
 }  // namespace
+
+// The planners evaluate a Gabor2D frame over a rectangle with its envelope factors per row and
+// per column (pa_eval_gabor2d_rect): it must be pa_eval at every module of the rectangle, for
+// random frames (random envelopes, flat ones, centres outside the array), sizes and rectangles.
+TEST(TermEvalRect, Gabor2DOverARectangleIsPaEvalAtEveryModule) {
+  std::mt19937_64 rng(12);
+  const struct { int cols, rows; } sizes[] = {{1, 1}, {4, 4}, {7, 9}, {64, 64}, {256, 3}};
+  long checked = 0, nonzero = 0;
+  for (const auto& sz : sizes) {
+    std::vector<pa_geom> geom(static_cast<size_t>(sz.cols * sz.rows));
+    for (int y = 0; y < sz.rows; ++y)
+      for (int x = 0; x < sz.cols; ++x)
+        ASSERT_EQ(0, pa_geom_init(&geom[static_cast<size_t>(y * sz.cols + x)],
+                                  static_cast<uint8_t>(x), static_cast<uint8_t>(y),
+                                  static_cast<uint16_t>(sz.cols), static_cast<uint16_t>(sz.rows)));
+    for (int t = 0; t < 200; ++t) {
+      pa_msg m = random_term(PA_K_T_GABOR2D, rng);
+      if (t % 10 == 0) m.f[PA_T_GABOR2D_W] = 0;  // no envelope
+      std::uniform_int_distribution<int> ux(0, sz.cols - 1), uy(0, sz.rows - 1);
+      const int x0 = ux(rng), y0 = uy(rng);
+      const int w = std::uniform_int_distribution<int>(1, sz.cols - x0)(rng);
+      const int h = std::uniform_int_distribution<int>(1, sz.rows - y0)(rng);
+      uint8_t d[8];
+      ASSERT_EQ(PA_K_T_GABOR2D - PA_K_T_DCT1D + 1, pa_term_data(&m, d));
+      std::vector<int32_t> out(static_cast<size_t>(w * h), 12345);
+      pa_eval_gabor2d_rect(d, geom.data(), static_cast<uint16_t>(x0), static_cast<uint16_t>(y0),
+                           static_cast<uint16_t>(w), static_cast<uint16_t>(h), out.data());
+      for (int j = 0; j < h; ++j)
+        for (int i = 0; i < w; ++i) {
+          const int32_t want = pa_eval(&geom[static_cast<size_t>((y0 + j) * sz.cols + x0 + i)], &m);
+          ASSERT_EQ(want, out[static_cast<size_t>(j * w + i)])
+              << sz.cols << "x" << sz.rows << " module (" << x0 + i << ", " << y0 + j << ")";
+          ++checked;
+          nonzero += want != 0;
+        }
+    }
+  }
+  EXPECT_GT(nonzero, checked / 10);  // the frames were not all zero where evaluated
+}

@@ -61,6 +61,14 @@ uint8_t pa_term_data(const pa_msg* term, uint8_t d[8]);
  * pa_eval with the amplitude field set to A (tested over random terms, modules, amplitudes). */
 #define PA_AMP_UNIT 8192
 int32_t pa_amp_scale(int16_t a, int32_t r);
+
+/* Host only (the planners' evaluation of one Gabor2D frame at many modules): out[j * w + i] =
+ * pa_eval_data(&geom[(y0 + j) * cols + x0 + i], form of T_GABOR2D, d) for the w x h rectangle
+ * at (x0, y0) of the array whose row-major geometry is geom (cols = geom[0].cols; the rectangle
+ * inside the array, w <= 256). The envelope factors per column and per row, not per module
+ * (tested against pa_eval over random frames and rectangles). */
+void pa_eval_gabor2d_rect(const uint8_t* d, const pa_geom* geom, uint16_t x0, uint16_t y0,
+                          uint16_t w, uint16_t h, int32_t* out);
 #endif
 
 /* Fixed-point primitives, exposed for tests and benchmarks. */
