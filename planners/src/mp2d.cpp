@@ -791,45 +791,56 @@ namespace {
 // e^{-2 pi i k x} at x = o + i, and the Gram sums S = sum g^2, Z = sum g^2 e^{4 pi i k x}.
 struct AxisFit {
   int o = 0, n = 0;
-  std::vector<cd> w;
-  std::vector<double> wr, wi;  // w's real and imaginary parts, for the 4-lane row sums
+  std::vector<double> wr, wi;  // w's real and imaginary parts
   double S = 0;
   cd Z = 0;
   void set(double s, double p, double k, int o0, int n0) {
     o = o0;
     n = n0;
-    w.resize(static_cast<size_t>(n));
     wr.resize(static_cast<size_t>(n));
     wi.resize(static_cast<size_t>(n));
-    S = 0;
-    Z = 0;
     // The carrier by rotation and the envelope by its ratio recurrence (g(d + 1) = g(d) q,
     // q *= e^{-2c}), re-seeded every 32 modules: a sincos and an exp per module were a third of
     // a pursuit term; the recurrences drift by an ulp or so per step. The cut is gauss_pi's.
+    // The complex products are written out (the values std::complex gives, without its NaN
+    // checks: this loop runs for every trial of the pursuit).
     const bool fin = s < kInf;
     const double c = fin ? kPi / (s * s) : 0.0, c2 = std::exp(-2 * c);
     const cd step = std::polar(1.0, -2 * kPi * k);
-    cd e = 0;
-    double gr = 0, q = 0;
+    const double sr = step.real(), si = step.imag();
+    double er = 0, ei = 0, gr = 0, q = 0, Sa = 0, Zr = 0, Zi = 0;
     for (int i = 0; i < n; ++i) {
       const int x = o + i;
       const double d = x - p;
       if (i % 32 == 0) {
-        e = std::polar(1.0, -2 * kPi * k * x);
+        const cd e0 = std::polar(1.0, -2 * kPi * k * x);
+        er = e0.real();
+        ei = e0.imag();
         gr = std::exp(-c * d * d);
         q = std::exp(-c * (2 * d + 1));
       } else {
-        e *= step;
+        const double t = er * sr - ei * si;
+        ei = er * si + ei * sr;
+        er = t;
       }
       const double g = !fin ? 1.0 : 1.7724538509055159 * std::abs(d) / s >= 4.0 ? 0.0 : gr;
       gr *= q;
       q *= c2;
-      w[static_cast<size_t>(i)] = g * e;
-      wr[static_cast<size_t>(i)] = g * e.real();
-      wi[static_cast<size_t>(i)] = g * e.imag();
-      S += g * g;
-      Z += g * g * std::conj(e * e);
+      wr[static_cast<size_t>(i)] = g * er;
+      wi[static_cast<size_t>(i)] = g * ei;
+      const double gg = g * g;
+      Sa += gg;
+      // g^2 conj(e^2)
+      Zr += (er * er - ei * ei) * gg;
+      Zi += -(er * ei + ei * er) * gg;
     }
+    S = Sa;
+    Z = cd(Zr, Zi);
+  }
+  // w[i] * v, as std::complex multiplies (no NaN checks).
+  cd mul(int i, cd v) const {
+    const double a = wr[static_cast<size_t>(i)], b = wi[static_cast<size_t>(i)];
+    return {a * v.real() - b * v.imag(), a * v.imag() + b * v.real()};
   }
 };
 
@@ -880,7 +891,7 @@ Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const 
   fy.set(s, py, ky, rc.y0, rc.h);
   cd X = 0;
   for (int j = 0; j < rc.h; ++j)
-    X += fy.w[static_cast<size_t>(j)] * row_sum(fx, impl_->r.data(), impl_->cols, rc.y0 + j);
+    X += fy.mul(j, row_sum(fx, impl_->r.data(), impl_->cols, rc.y0 + j));
   return fit_from(fx, fy, X, s, px, py, kx, ky);
 }
 
@@ -973,10 +984,13 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
   };
   auto col = [&](int x) {
     if (!hU[static_cast<size_t>(x)]) {
-      cd u = 0;
-      for (int j = 0; j < by.n; ++j)
-        u += by.w[static_cast<size_t>(j)] * r[static_cast<size_t>(by.o + j) * C + x];
-      U[static_cast<size_t>(x)] = u;
+      double ur = 0, ui = 0;
+      for (int j = 0; j < by.n; ++j) {
+        const double v = r[static_cast<size_t>(by.o + j) * C + x];
+        ur += by.wr[static_cast<size_t>(j)] * v;
+        ui += by.wi[static_cast<size_t>(j)] * v;
+      }
+      U[static_cast<size_t>(x)] = cd(ur, ui);
       hU[static_cast<size_t>(x)] = 1;
     }
     return U[static_cast<size_t>(x)];
@@ -1001,11 +1015,11 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
           cd X = 0;
           if (c == 0 || c == 2) {
             set_x(g, fx);
-            for (int i = 0; i < fx.n; ++i) X += fx.w[static_cast<size_t>(i)] * col(fx.o + i);
+            for (int i = 0; i < fx.n; ++i) X += fx.mul(i, col(fx.o + i));
             t = fit_from(fx, by, X, g.s, g.px, g.py, g.kx, g.ky);
           } else if (c == 1 || c == 3) {
             set_y(g, fy);
-            for (int j = 0; j < fy.n; ++j) X += fy.w[static_cast<size_t>(j)] * row(fy.o + j);
+            for (int j = 0; j < fy.n; ++j) X += fy.mul(j, row(fy.o + j));
             t = fit_from(bx, fy, X, g.s, g.px, g.py, g.kx, g.ky);
           } else {
             t = fit(g.s, g.px, g.py, g.kx, g.ky);
