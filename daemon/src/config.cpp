@@ -93,7 +93,9 @@ std::string load_config_file(const std::string& path, Config* cfg) {
   }
   if (const toml::table* t = root["scheduler"].as_table()) {
     if (!(err = unknown_keys(
-              *t, {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit", "send_geometry"},
+              *t,
+              {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit", "send_geometry",
+               "stream_timeout"},
               "scheduler."))
              .empty()) {
       return path + ": " + err;
@@ -103,7 +105,8 @@ std::string load_config_file(const std::string& path, Config* cfg) {
         !get(*t, "realtime", &cfg->realtime, &err, "scheduler.") ||
         !get(*t, "rt_priority", &cfg->rt_priority, &err, "scheduler.") ||
         !get(*t, "hold_on_exit", &cfg->hold_on_exit, &err, "scheduler.") ||
-        !get(*t, "send_geometry", &cfg->send_geometry, &err, "scheduler.")) {
+        !get(*t, "send_geometry", &cfg->send_geometry, &err, "scheduler.") ||
+        !get(*t, "stream_timeout", &cfg->stream_timeout_s, &err, "scheduler.")) {
       return path + ": " + err;
     }
   }
@@ -192,6 +195,9 @@ std::string finish_config(Config* cfg) {
   }
   if (cfg->mode != "periodic" && cfg->mode != "bus-limited")
     return "mode must be periodic or bus-limited";
+  if (!std::isfinite(cfg->stream_timeout_s) || cfg->stream_timeout_s < 0.001 ||
+      cfg->stream_timeout_s > 60.0)
+    return "stream_timeout must be 0.001..60 s";
   if (cfg->rt_priority < 1 || cfg->rt_priority > 99) return "rt_priority must be 1..99";
   if (!std::isfinite(cfg->level) || cfg->level < 0 || cfg->level > 65535.0 / 65536.0)
     return "level must be 0..1 stroke";

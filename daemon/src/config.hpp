@@ -18,6 +18,9 @@ struct Config {
   int rt_priority = 50;
   bool hold_on_exit = false;
   bool send_geometry = true;
+  // A streamed plan (plan_t.more) whose next part does not come within this is closed as if
+  // its last part had come (latched: LATCH is sent). A planner publishes a part every ~1 ms.
+  double stream_timeout_s = 0.5;
   Layout layout = Layout::raster(4, 4);
   double level = 0.5;   // stroke shown for a zero accumulator
   std::string lcm_url;  // empty: LCM's default (LCM_DEFAULT_URL, else udpm ttl=0)

@@ -10,6 +10,7 @@
 #include "pinarray/array_state_t.hpp"   // pinarray::array_state_t
 #include "pinarray/feedback_t.hpp"      // pinarray::feedback_t
 #include "pinarray/module_stats_t.hpp"  // pinarray::module_stats_t
+#include "pinarray/plan_t.hpp"          // pinarray::plan_t::DISPLAY_LATCHED
 #include "pinarray/status_t.hpp"        // pinarray::status_t
 #include "plan_validate.hpp"  // plan_from_bytes, command_from_bytes, geometry_frames, kMaxPlanItems
 #include "socketcan_bus.hpp"  // SocketCanBus
@@ -155,6 +156,10 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
     reject(r.reason);
     return;
   }
+  if (r.first_item > 0) {
+    handle_part(r);
+    return;
+  }
   if (r.start_utime > 0 && r.plan.id == shared_plan_id_ && r.start_utime == shared_plan_start_) {
     std::lock_guard<std::mutex> lk(mu_);
     ++counters_.plans_duplicate;  // this daemon has it already: keep its timeline going
@@ -175,6 +180,23 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
   shared_plan_start_ = r.start_utime;
   trace->validated_ns = mono_ns();
   trace->plan_id = r.plan.id;
+  // A new plan (first_item 0) replaces any stream, open or not (latest wins); with more = true
+  // it opens one that the next parts continue.
+  std::lock_guard<std::mutex> sl(stream_mu_);
+  stream_ = Stream{};
+  if (r.more) {
+    stream_.open = true;
+    stream_.plan_id = r.plan.id;
+    stream_.items = r.items;
+    stream_.slots = r.slots;
+    stream_.display = r.display;
+    stream_.rows = r.rows;
+    stream_.cols = r.cols;
+    stream_.addressing = r.addressing;
+    stream_.t_msg_s = r.t_msg_s;
+    stream_.last_part_ns = mono_ns();
+  }
+  r.plan.open = r.more;
   {
     // The final shape is what the modules have been sent so far plus this whole plan; it is
     // worked out later, off this path (update_prediction).
@@ -182,12 +204,80 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
     pred_base_ = shadow_;
     pred_frames_.assign(r.plan.frames.begin(), r.plan.frames.end());
     pred_cmds_.clear();
+    pred_stream_open_ = r.more;
     pred_pending_ = true;
     ++pred_gen_;
     trace->submitted_ns = mono_ns();
     trace_ = *trace;  // before the submit: its first frame may go out at once
   }
   sched_->submit_plan(std::move(r.plan));
+}
+
+void Daemon::handle_part(PlanResult& r) {
+  std::lock_guard<std::mutex> sl(stream_mu_);
+  const std::string what =
+      "part of plan " + std::to_string(r.plan.id) + " at item " + std::to_string(r.first_item);
+  std::string why;
+  if (!stream_.open) {
+    why = what + ": no streamed plan is open (its last part came, it timed out, was replaced, "
+                 "cancelled, or its first part was never received)";
+  } else if (r.plan.id != stream_.plan_id) {
+    why = what + ": the open stream is plan " + std::to_string(stream_.plan_id);
+  } else if (r.first_item != stream_.items) {
+    why = what + ": expected item " + std::to_string(stream_.items) + " next (a part missing, "
+                 "repeated or out of order)";
+  } else if (r.display != stream_.display || r.rows != stream_.rows || r.cols != stream_.cols ||
+             r.addressing != stream_.addressing || r.t_msg_s != stream_.t_msg_s) {
+    why = what + ": display, rows, cols, addressing or t_msg_s differ from its first part";
+  }
+  if (!why.empty()) {
+    reject(why);
+    return;
+  }
+  if (!sched_->append(r.plan.id, r.plan.frames, r.plan.slots, stream_.slots, r.more)) {
+    stream_.open = false;
+    reject(what + ": the plan is no longer being sent (cancelled or e-stopped)");
+    return;
+  }
+  stream_.items += r.items;
+  stream_.slots += r.slots;
+  stream_.last_part_ns = mono_ns();
+  stream_.open = r.more;
+  std::lock_guard<std::mutex> lk(mu_);
+  ++counters_.stream_parts;
+  // The prediction covers the whole stream so far (from the shape when part 0 came).
+  pred_frames_.insert(pred_frames_.end(), r.plan.frames.begin(), r.plan.frames.end());
+  pred_stream_open_ = r.more;
+  pred_pending_ = true;
+  ++pred_gen_;
+}
+
+void Daemon::check_stream_timeout() {
+  std::lock_guard<std::mutex> sl(stream_mu_);
+  if (!stream_.open) return;
+  const int64_t timeout_ns = static_cast<int64_t>(std::llround(cfg_.stream_timeout_s * 1e9));
+  if (mono_ns() - stream_.last_part_ns < timeout_ns) return;
+  stream_.open = false;
+  // Closed as if its last part had come: a latched plan gets its LATCH now.
+  std::vector<pa_frame> tail;
+  if (stream_.display == pinarray::plan_t::DISPLAY_LATCHED) {
+    pa_msg m{};
+    m.kind = PA_K_CTL_LATCH;
+    pa_frame f{};
+    (void)pa_encode(&m, &f, nullptr);  // no fields: cannot clamp
+    tail.push_back(f);
+  }
+  const std::vector<int32_t> slots(tail.size(), 0);
+  const bool appended = sched_->append(stream_.plan_id, tail, slots, stream_.slots, false);
+  std::fprintf(stderr, "pinarrayd: plan %lld: no part for %.3f s after item %d; stream closed%s\n",
+               static_cast<long long>(stream_.plan_id), cfg_.stream_timeout_s, stream_.items,
+               appended && !tail.empty() ? " (LATCH sent)" : "");
+  std::lock_guard<std::mutex> lk(mu_);
+  ++counters_.streams_timed_out;
+  if (appended) pred_frames_.insert(pred_frames_.end(), tail.begin(), tail.end());
+  pred_stream_open_ = false;
+  pred_pending_ = true;
+  ++pred_gen_;
 }
 
 void Daemon::handle_command_bytes(const void* buf, size_t n) {
@@ -199,6 +289,10 @@ void Daemon::handle_command_bytes(const void* buf, size_t n) {
   if (!r.ok) {
     reject(r.reason);
     return;
+  }
+  if (r.action != CommandAction::Frame) {
+    std::lock_guard<std::mutex> sl(stream_mu_);
+    stream_.open = false;  // nothing to append to after a cancel or an e-stop
   }
   switch (r.action) {
     case CommandAction::Estop:
@@ -230,9 +324,10 @@ void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
     std::lock_guard<std::mutex> lk(mu_);
     for (pa_core& c : shadow_) pa_core_handle(&c, &f);
     if (plan_id == 0) {  // commands are not in the plan's prediction yet
-      if (pred_pending_) {
-        pred_cmds_.push_back(f);
-      } else {
+      // While a stream is open its prediction is worked out again for each part: it needs
+      // every command since the plan came, not only those since the last prediction.
+      if (pred_pending_ || pred_stream_open_) pred_cmds_.push_back(f);
+      if (!pred_pending_) {
         for (pa_core& c : predicted_) pa_core_handle(&c, &f);
       }
     }
@@ -336,6 +431,8 @@ void Daemon::publish_status() {
     s.last_plan_first_frame_utime = counters_.last_plan_first_frame_utime;
     s.late_starts = sc.late_starts;
     s.catch_up_frames = sc.catch_up_frames;
+    s.stream_underruns = sc.stream_underruns;
+    s.streams_timed_out = counters_.streams_timed_out;
     s.last_reject_reason = counters_.last_reject_reason;
   }
   s.frames_dropped = bc.rx_dropped;
@@ -374,7 +471,7 @@ void Daemon::update_prediction() {
     for (pa_core& c : p) pa_core_handle(&c, &f);
   }
   predicted_.swap(p);
-  pred_cmds_.clear();
+  if (!pred_stream_open_) pred_cmds_.clear();
   pred_pending_ = false;
 }
 
@@ -449,6 +546,7 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
     if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
     const int64_t now = mono_ns();
     notifier_.watchdog(sched_->progress(), now);
+    check_stream_timeout();
     if (now >= next_status) {
       publish_status();
       next_status += status_ns;

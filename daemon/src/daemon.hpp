@@ -20,6 +20,8 @@
 
 namespace pinarrayd {
 
+struct PlanResult;  // plan_validate.hpp
+
 struct DaemonCounters {
   int64_t plans_received = 0;
   int64_t plans_rejected = 0;  // plans and commands that failed validation
@@ -30,6 +32,8 @@ struct DaemonCounters {
   int64_t plans_duplicate = 0;  // the same shared-start plan again (multicast repeats): ignored
   int64_t last_plan_id = 0;     // newest plan whose first frame went out, and when (us)
   int64_t last_plan_first_frame_utime = 0;
+  int64_t stream_parts = 0;       // parts appended to a streamed plan (first_item > 0)
+  int64_t streams_timed_out = 0;  // streams closed after stream_timeout without their last part
   std::string last_reject_reason;
 };
 
@@ -80,6 +84,10 @@ class Daemon {
 
  private:
   void handle_plan(const void* buf, size_t n, PlanTrace* trace);
+  // A part with first_item > 0: appended to the open stream, or rejected (nothing changes).
+  void handle_part(PlanResult& r);
+  // Close a stream whose next part is overdue (status thread).
+  void check_stream_timeout();
   void on_plan(const lcm::ReceiveBuffer* rb, const std::string& chan);
   void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan);
   void reject(const std::string& reason);
@@ -112,12 +120,28 @@ class Daemon {
   std::vector<pa_core> pred_base_;     // shadow_ when the plan arrived
   std::vector<pa_frame> pred_frames_;  // the plan's frames
   std::vector<pa_frame> pred_cmds_;    // commands handed to the bus since, in order
+  bool pred_stream_open_ = false;      // pred_frames_ is an open stream: more parts will come
   std::atomic<bool> rx_running_{false};
   std::thread rx_thread_;
   bool started_ = false;
   bool lcm_on_sender_ = true;
   bool cpu_latency_qos_ = true;
   int64_t last_reject_log_ns_ = 0;
+  // The streamed plan being received (plan_t.more): what its parts must continue. stream_mu_
+  // orders the handler's appends and the status thread's timeout close; taken before mu_.
+  struct Stream {
+    bool open = false;
+    int64_t plan_id = 0;
+    int32_t items = 0;  // items received so far: the next part's first_item
+    int32_t slots = 0;  // time slots so far (frames, CLEAR, items skipped for other buses)
+    int8_t display = 0;
+    int16_t rows = 0, cols = 0;
+    int8_t addressing = 0;
+    double t_msg_s = 0;
+    int64_t last_part_ns = 0;  // CLOCK_MONOTONIC of the newest part
+  };
+  std::mutex stream_mu_;
+  Stream stream_;
   // The newest accepted plan with a shared start: (plan_id, start_utime). Senders repeat such a
   // plan to reach every daemon over lossy multicast; a repeat must not restart it.
   int64_t shared_plan_id_ = 0, shared_plan_start_ = 0;

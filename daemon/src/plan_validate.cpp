@@ -74,7 +74,8 @@ std::string check_plan_wire(const void* buf, size_t n) {
   if (static_cast<size_t>(slen) - 1 > kMaxSourceLen) return "plan: source longer than 256 bytes";
   if (b[pos + static_cast<size_t>(slen) - 1] != 0) return "plan: source not NUL-terminated";
   pos += static_cast<size_t>(slen);
-  pos += 1 + 1 + 2 + 2 + 8 + 8 + 1;  // display, clear_first, rows, cols, t_msg_s, start, addressing
+  // display, clear_first, rows, cols, t_msg_s, start_utime, addressing, first_item, more
+  pos += 1 + 1 + 2 + 2 + 8 + 8 + 1 + 4 + 1;
   if (!need(4)) return "plan: truncated before num_items";
   const int64_t items = be(b + pos, 4);
   pos += 4;
@@ -262,6 +263,23 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
     r.reason = "start_utime " + std::to_string(p.start_utime) + " negative";
     return r;
   }
+  if (p.first_item < 0 || static_cast<size_t>(p.first_item) > kMaxPlanItems) {
+    r.reason = "first_item " + std::to_string(p.first_item) + " outside 0.." +
+               std::to_string(kMaxPlanItems);
+    return r;
+  }
+  const bool part = p.first_item > 0 || p.more;  // a part of a streamed plan
+  if (part && p.start_utime != 0) {
+    // A shared start fixes every frame's slot in advance; a stream's parts come when the
+    // planner has them. Kept apart: a streamed plan starts at once.
+    r.reason = "a streamed plan (first_item > 0 or more) must have start_utime 0";
+    return r;
+  }
+  if (static_cast<size_t>(p.first_item) + p.items.size() > kMaxPlanItems) {
+    r.reason = "streamed plan beyond " + std::to_string(kMaxPlanItems) + " items (first_item " +
+               std::to_string(p.first_item) + " + " + std::to_string(p.items.size()) + ")";
+    return r;
+  }
   const bool by_module = p.addressing == pinarray::plan_t::ADDRESS_MODULE;
   if (!by_module && p.addressing != pinarray::plan_t::ADDRESS_NODE) {
     r.reason = "unknown addressing " + std::to_string(p.addressing);
@@ -289,12 +307,15 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
     out.push_back(f);
     slots.push_back(slot++);
   };
-  if (latched) put(control_frame(PA_K_CTL_CLEAR, 1));  // hold until LATCH
-  if (!latched && p.clear_first) put(control_frame(PA_K_CTL_CLEAR, 0));
+  // A stream's CLEAR goes before its first part only, its LATCH after its last part only.
+  const bool first_part = p.first_item == 0;
+  if (latched && first_part) put(control_frame(PA_K_CTL_CLEAR, 1));  // hold until LATCH
+  if (!latched && p.clear_first && first_part) put(control_frame(PA_K_CTL_CLEAR, 0));
+  const size_t base = static_cast<size_t>(p.first_item);  // items named by their index in the plan
   for (size_t i = 0; i < p.items.size(); ++i) {
     const int k = p.items[i].kind;
     if (latched && (k == PA_K_CTL_CLEAR || k == PA_K_CTL_LATCH)) {
-      r.reason = item_name(i, k) + ": a latched plan brings its own CLEAR and LATCH";
+      r.reason = item_name(base + i, k) + ": a latched plan brings its own CLEAR and LATCH";
       out.clear();
       return r;
     }
@@ -305,7 +326,7 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
     if (by_module && addressed) {
       const int modules = p.rows * p.cols;
       if (it.node < 1 || it.node > modules) {
-        r.reason = item_name(i, k) + ": module " + std::to_string(it.node) + " outside 1.." +
+        r.reason = item_name(base + i, k) + ": module " + std::to_string(it.node) + " outside 1.." +
                    std::to_string(modules);
         out.clear();
         return r;
@@ -315,7 +336,7 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
         pa_frame f{};
         pinarray::plan_item_t other = p.items[i];
         other.node = 1;  // a valid node id: the module number itself may exceed 127
-        if (!item_to_frame(other, i, nullptr, &f, &r.reason)) {
+        if (!item_to_frame(other, base + i, nullptr, &f, &r.reason)) {
           out.clear();
           return r;
         }
@@ -324,17 +345,28 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
       }
     }
     pa_frame f{};
-    if (!item_to_frame(it, i, &layout, &f, &r.reason)) {
+    if (!item_to_frame(it, base + i, &layout, &f, &r.reason)) {
       out.clear();
       return r;
     }
     put(f);
   }
-  if (latched) put(control_frame(PA_K_CTL_LATCH));
-  if (p.items.empty() && out.empty()) {
-    r.reason = "plan without frames (use command CANCEL to stop a plan)";
+  if (latched && !p.more) put(control_frame(PA_K_CTL_LATCH));
+  // The last part of a stream may be empty: it only says the stream is complete.
+  if (p.items.empty() && out.empty() && (first_part || p.more)) {
+    r.reason = first_part ? "plan without frames (use command CANCEL to stop a plan)"
+                          : "a streamed part without items must be the last (more = false)";
     return r;
   }
+  r.first_item = p.first_item;
+  r.more = p.more;
+  r.items = static_cast<int32_t>(p.items.size());
+  r.slots = slot;
+  r.display = p.display;
+  r.rows = p.rows;
+  r.cols = p.cols;
+  r.addressing = p.addressing;
+  r.t_msg_s = p.t_msg_s;
   r.start_utime = p.start_utime;
   r.plan.id = p.plan_id;
   r.plan.t_msg_ns = static_cast<int64_t>(std::llround(p.t_msg_s * 1e9));

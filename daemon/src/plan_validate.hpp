@@ -25,6 +25,17 @@ struct PlanResult {
   std::string reason;       // why rejected
   Plan plan;                // the frames to send, when ok
   int64_t start_utime = 0;  // plan_t.start_utime: the caller maps it to plan.start_ns
+  // Streaming (plan_t.first_item, more): a part's place in its plan and what it must share
+  // with the plan's first part. plan.slots count from 0 within the part; slots is how many
+  // time slots the part takes (its frames and the items skipped for other buses).
+  int32_t first_item = 0;
+  bool more = false;
+  int32_t items = 0;  // plan_t.num_items
+  int32_t slots = 0;
+  int8_t display = 0;
+  int16_t rows = 0, cols = 0;
+  int8_t addressing = 0;
+  double t_msg_s = 0;
 };
 
 enum class CommandAction { Frame, Estop, Cancel };

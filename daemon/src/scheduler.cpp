@@ -153,9 +153,40 @@ void Scheduler::submit_command(const pa_frame& f) {
   wake();
 }
 
+bool Scheduler::append(int64_t plan_id, const std::vector<pa_frame>& frames,
+                       const std::vector<int32_t>& slots, int32_t slot_base, bool more) {
+  {
+    std::lock_guard<std::mutex> lk(mu_);
+    if (!plan_.open || plan_.id != plan_id) return false;
+    const bool dry = plan_pos_ >= plan_.frames.size();
+    if (dry && plan_pos_ > 0 && !frames.empty()) {
+      // Dry since the last frame: an underrun if that frame's period is over (the next frame
+      // could have gone). The loop then sends it at the next period from now, never in a burst.
+      const int64_t t_msg = plan_.t_msg_ns > 0 ? plan_.t_msg_ns : cfg_.t_msg_ns;
+      const int64_t period = cfg_.mode == SchedMode::Periodic ? t_msg : 0;
+      if (mono_ns() > last_plan_send_ns_ + period) ++counters_.stream_underruns;
+    }
+    if (!plan_.slots.empty() || !slots.empty()) {
+      // Keep one slot per frame: a plan without explicit slots has slot i for frame i.
+      for (size_t i = plan_.slots.size(); i < plan_.frames.size(); ++i)
+        plan_.slots.push_back(static_cast<int32_t>(i));
+      for (size_t i = 0; i < frames.size(); ++i)
+        plan_.slots.push_back(slot_base +
+                              (i < slots.size() ? slots[i] : static_cast<int32_t>(i)));
+    }
+    plan_.frames.insert(plan_.frames.end(), frames.begin(), frames.end());
+    plan_.open = more;
+    if (!more && dry && frames.empty() && plan_pos_ > 0) ++counters_.plans_completed;
+  }
+  wake();
+  return true;
+}
+
 void Scheduler::cancel_plan() {
   std::lock_guard<std::mutex> lk(mu_);
   plan_.frames.clear();
+  plan_.slots.clear();
+  plan_.open = false;
   plan_pos_ = 0;
 }
 
@@ -177,6 +208,8 @@ void Scheduler::estop(const pa_frame& f) {
     std::lock_guard<std::mutex> lk(mu_);
     commands_.clear();
     plan_.frames.clear();  // nothing to re-send after an e-stop either
+    plan_.slots.clear();
+    plan_.open = false;
     plan_pos_ = 0;
     estop_gen_.fetch_add(1);
   }
@@ -252,7 +285,7 @@ bool Scheduler::next_frame(pa_frame* f, int64_t* plan_id, int64_t* t_msg) {
   if (plan_pos_ < plan_.frames.size()) {
     *f = plan_.frames[plan_pos_++];
     *plan_id = plan_.id;
-    if (plan_pos_ == plan_.frames.size()) ++counters_.plans_completed;
+    if (plan_pos_ == plan_.frames.size() && !plan_.open) ++counters_.plans_completed;
     return true;
   }
   return false;
@@ -268,8 +301,10 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
       if (estop_gen_.load() != gen) return;  // an e-stop overtook this frame: drop it
       r = bus_.try_send(f);
       if (r == SendResult::Ok) {
-        if (hook_) hook_(f, plan_id, mono_ns());
+        const int64_t t = mono_ns();
+        if (hook_) hook_(f, plan_id, t);
         std::lock_guard<std::mutex> lk(mu_);
+        if (plan_id != 0) last_plan_send_ns_ = t;
         ++counters_.frames_sent;
         ++(plan_id ? counters_.plan_frames_sent : counters_.command_frames_sent);
         return;

@@ -26,6 +26,9 @@ struct Plan {
   // CLOCK_MONOTONIC ns of slot 0 (plan_t.start_utime on this host's clock); 0: as soon as the
   // period allows. Never earlier than one T_msg after the previous frame.
   int64_t start_ns = 0;
+  // A streamed plan whose last part has not come yet (append() adds to it): running dry then
+  // is an underrun, not the plan's end.
+  bool open = false;
 
   int64_t slot(size_t i) const { return slots.empty() ? static_cast<int64_t>(i) : slots[i]; }
 };
@@ -60,6 +63,8 @@ struct SchedulerCounters {
   int64_t restarts = 0;         // shape re-sent from its start after the bus came back
   int64_t late_starts = 0;      // plans whose start_ns had passed when their first frame could go
   int64_t catch_up_frames = 0;  // frames sent T_msg / 2 apart to regain a shared timeline
+  int64_t stream_underruns = 0;  // an open plan ran dry and its next part came after the frame
+                                 // could have gone (that frame then goes one T_msg later)
   int64_t current_plan_id = 0;
   int32_t queue_depth = 0;  // frames left in the current plan + pending commands
   bool realtime = false;    // SCHED_FIFO was granted
@@ -93,6 +98,11 @@ class Scheduler {
   void submit_plan(Plan p);
   // A command frame: goes out ahead of the plan's next frame.
   void submit_command(const pa_frame& f);
+  // Streaming: add frames to the current plan if it is plan_id and still open; slots continue
+  // the plan's timeline (part-relative slots are offset by slot_base). more = false closes it.
+  // False (and nothing changes) when the current plan is another one or closed.
+  bool append(int64_t plan_id, const std::vector<pa_frame>& frames,
+              const std::vector<int32_t>& slots, int32_t slot_base, bool more);
   // Drop the rest of the current plan (command_t CANCEL).
   void cancel_plan();
   // After the bus was reopened elsewhere: send the current shape again from its first frame.
@@ -135,6 +145,7 @@ class Scheduler {
   std::deque<pa_frame> commands_;
   Plan plan_;
   size_t plan_pos_ = 0;
+  int64_t last_plan_send_ns_ = 0;  // when the current plan's latest frame went (underruns)
   bool anchor_ = true;     // the current plan's timeline is fixed when its first frame is picked
   int64_t base_ = 0;       // CLOCK_MONOTONIC ns of the current plan's slot 0
   uint64_t plan_gen_ = 0;  // counts plan changes (new plan, restart) under mu_

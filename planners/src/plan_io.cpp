@@ -20,6 +20,8 @@ pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const st
   pinarray::plan_t m;
   m.utime = now_us();
   m.version = pinarray::plan_t::VERSION;
+  m.first_item = 0;  // a whole plan, not a streamed part
+  m.more = false;
   m.plan_id = plan_id;
   m.source = source;
   const bool stream = p.method == Method::Wave;

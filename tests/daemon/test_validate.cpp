@@ -53,7 +53,7 @@ TEST(Validate, LatchedAndClearFirstAddTheirFrames) {
 
 TEST(Validate, RejectsWithReasons) {
   plan_t p = plan({item(PA_K_T_RBF, 0, {0, 0, 0, 0})});
-  p.version = 2;
+  p.version = 1;  // before streaming (first_item, more)
   EXPECT_NE(why(p).find("version"), std::string::npos);
   p = plan({item(PA_K_T_RBF, 0, {0, 0, 0, 0})}, 3);
   EXPECT_NE(why(p).find("display"), std::string::npos);

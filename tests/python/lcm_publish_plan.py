@@ -49,6 +49,8 @@ def main():
     plan.t_msg_s = 0.001
     plan.start_utime = plan.utime + 250000
     plan.addressing = pinarray.plan_t.ADDRESS_MODULE
+    plan.first_item = 0  # a whole plan, not a streamed part
+    plan.more = False
     expect = {"start_utime": plan.start_utime}
     expect.update({"plan_id": plan.plan_id, "source": plan.source, "items": []})
     for k, fields, node, replace in plan_items(rng):

@@ -106,6 +106,8 @@ TEST(LcmPlan, PythonPlanDecodesAndEncodesLikePinarrayProto) {
   EXPECT_EQ(plan.t_msg_s, 0.001);
   EXPECT_EQ(plan.start_utime, rx.expect.at("start_utime").get<int64_t>());
   EXPECT_EQ(plan.addressing, pinarray::plan_t::ADDRESS_MODULE);
+  EXPECT_EQ(plan.first_item, 0);
+  EXPECT_FALSE(plan.more);
   ASSERT_EQ(plan.num_items, (int32_t)plan.items.size());
   ASSERT_EQ(plan.items.size(), want.size());
 

@@ -22,6 +22,8 @@ pinarray::plan_item_t item(int16_t kind, int16_t node, bool replace, std::vector
 pinarray::plan_t plan(int8_t display, std::vector<pinarray::plan_item_t> items) {
   pinarray::plan_t p{};
   p.version = pinarray::plan_t::VERSION;
+  p.first_item = 0;  // a whole plan, not a streamed part
+  p.more = false;
   p.display = display;
   p.items = std::move(items);
   p.num_items = static_cast<int32_t>(p.items.size());

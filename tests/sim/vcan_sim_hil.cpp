@@ -118,6 +118,8 @@ class Daemon {
 pinarray::plan_t plan_of(const std::vector<pa_msg>& items, int64_t id) {
   pinarray::plan_t p{};
   p.version = pinarray::plan_t::VERSION;
+  p.first_item = 0;  // a whole plan, not a streamed part
+  p.more = false;
   p.plan_id = id;
   p.source = "vcan_sim_hil";
   p.display = pinarray::plan_t::DISPLAY_PROGRESSIVE;

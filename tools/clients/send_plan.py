@@ -141,6 +141,8 @@ def main():
     p.clear_first = args.display == "progressive"
     p.rows, p.cols = args.rows, args.cols
     p.t_msg_s = 0.0
+    p.first_item = 0  # a whole plan, not a streamed part
+    p.more = False
     p.num_items = len(items)
     p.items = items
     lc.publish(args.prefix + "PLAN", p.encode())

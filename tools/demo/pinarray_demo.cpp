@@ -37,6 +37,8 @@ struct ShapeRun {
 pinarray::plan_t to_lcm(const pp::Plan& p, int64_t id) {
   pinarray::plan_t m{};
   m.version = pinarray::plan_t::VERSION;
+  m.first_item = 0;  // a whole plan, not a streamed part
+  m.more = false;
   m.plan_id = id;
   m.source = std::string("pinarray-demo ") + pp::method_name(p.method);
   m.display = pinarray::plan_t::DISPLAY_PROGRESSIVE;

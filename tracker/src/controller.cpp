@@ -78,6 +78,8 @@ pinarray::plan_t rbf_plan(const RbfTerm& t, int64_t plan_id, int64_t utime, int 
   pinarray::plan_t p;
   p.utime = utime;
   p.version = pinarray::plan_t::VERSION;
+  p.first_item = 0;  // a whole plan, not a streamed part
+  p.more = false;
   p.plan_id = plan_id;
   p.source = "tracker";
   p.display = pinarray::plan_t::DISPLAY_RAW;

@@ -35,6 +35,8 @@ pinarray::plan_t make_plan(const FleetOptions& f, int64_t id, int8_t display, do
   pinarray::plan_t p{};
   p.utime = Fleet::now_us();
   p.version = pinarray::plan_t::VERSION;
+  p.first_item = 0;  // a whole plan, not a streamed part
+  p.more = false;
   p.plan_id = id;
   p.source = "pinarray-delay";
   p.display = display;
