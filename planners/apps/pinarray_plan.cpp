@@ -10,13 +10,14 @@
 #include <cstdlib>   // std::getenv, std::system
 #include <fstream>   // std::ofstream
 #include <iostream>  // std::cout
+#include <memory>    // std::unique_ptr, std::make_unique
 #include <sstream>   // std::stringstream
 
 #include <CLI/CLI.hpp>  // CLI::App
 
 #include "pinarray/planners/mp.hpp"       // set_mp_threads
-#include "pinarray/planners/plan_io.hpp"  // to_lcm, PlanService
-#include "pinarray/planners/planner.hpp"  // plan
+#include "pinarray/planners/plan_io.hpp"  // to_lcm, PlanService, PlanStreamer, plan_and_stream
+#include "pinarray/planners/planner.hpp"  // plan, streams_frames
 #include "pinarray/planners/report.hpp"   // report_json, report_table
 
 namespace pp = pinarray::planners;
@@ -116,6 +117,10 @@ int main(int argc, char** argv) {
 
   std::vector<pp::Plan> plans;
   pp::Shape shape;
+  const int8_t display = display_arg == "latched" ? pinarray::plan_t::DISPLAY_LATCHED
+                                                  : pinarray::plan_t::DISPLAY_PROGRESSIVE;
+  std::unique_ptr<lcm::LCM> stream_lcm;         // --send of a streamed method
+  std::unique_ptr<pp::PlanStreamer> streamer;  // its parts (closed if planning fails)
   try {
     int rows = 4, cols = 4;
     const bool have_size = !size_arg.empty();
@@ -156,7 +161,18 @@ int main(int argc, char** argv) {
     }
     if (send && methods.size() != 1)
       throw std::invalid_argument("--send needs exactly one --method");
-    for (pp::Method m : methods) plans.push_back(pp::plan(shape, m, o));
+    if (send && pp::streams_frames(methods[0])) {
+      // mp, mp2d, rbf: streamed while planned, so the daemon starts on the first frames
+      // before the plan is done (the report follows once it is).
+      stream_lcm = std::make_unique<lcm::LCM>(lcm_url);
+      if (!stream_lcm->good()) throw std::runtime_error("LCM not available");
+      streamer = std::make_unique<pp::PlanStreamer>(
+          *stream_lcm, pp::kPlanChannel, plan_id, display, std::string("pinarray-plan ") + pp::method_name(methods[0]),
+          shape.rows, shape.cols);
+      plans.push_back(pp::plan_and_stream(shape, methods[0], o, *streamer));
+    } else {
+      for (pp::Method m : methods) plans.push_back(pp::plan(shape, m, o));
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "pinarray-plan: %s\n", e.what());
     return 2;
@@ -185,16 +201,18 @@ int main(int argc, char** argv) {
     }
   }
 
-  if (send) {
+  if (send && streamer) {
+    std::fprintf(stderr, "pinarray-plan: streamed plan %lld (%d frames in %d parts) on %s\n",
+                 static_cast<long long>(plan_id), streamer->frames(), streamer->parts(),
+                 pp::kPlanChannel);
+  } else if (send) {
     try {
-      const int8_t display = display_arg == "latched" ? pinarray::plan_t::DISPLAY_LATCHED
-                                                      : pinarray::plan_t::DISPLAY_PROGRESSIVE;
       const pinarray::plan_t msg =
           pp::to_lcm(plans[0], plan_id, display,
                      std::string("pinarray-plan ") + pp::method_name(plans[0].method));
-      lcm::LCM lcm(lcm_url);
-      if (!lcm.good()) throw std::runtime_error("LCM not available");
-      if (lcm.publish(pp::kPlanChannel, &msg) != 0) throw std::runtime_error("LCM publish failed");
+      lcm::LCM out(lcm_url);
+      if (!out.good()) throw std::runtime_error("LCM not available");
+      if (out.publish(pp::kPlanChannel, &msg) != 0) throw std::runtime_error("LCM publish failed");
       std::fprintf(stderr, "pinarray-plan: sent plan %lld (%d frames) on %s\n",
                    static_cast<long long>(plan_id), msg.num_items, pp::kPlanChannel);
     } catch (const std::exception& e) {

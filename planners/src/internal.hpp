@@ -1,8 +1,9 @@
 // Internal to the planners library: one entry point per method and shared loop helpers.
 #pragma once
 
-#include <cmath>   // std::sqrt
-#include <vector>  // std::vector
+#include <cmath>       // std::sqrt
+#include <functional>  // std::function
+#include <vector>      // std::vector
 
 #include "pinarray/planners/planner.hpp"   // Plan, Shape, Options
 #include "pinarray/planners/predict.hpp"   // Predictor
@@ -17,6 +18,23 @@ Plan plan_mp2d(const Shape& s, const Options& o);
 Plan plan_omp(const Shape& s, const Options& o);
 Plan plan_rbf(const Shape& s, const Options& o);
 Plan plan_wave(const Shape& s, const Options& o);
+
+// Options::on_frame for the quantized run of a shape. plan() registers the caller's hook for
+// the Shape object it plans (FrameHookScope) and QuantRun(shape, plan) looks it up, because the
+// greedy loop (greedy.hpp) builds its QuantRun without the Options. A bridge: once greedy.hpp
+// passes them (QuantRun q(s, p, o)), the registry can go.
+using FrameHook = std::function<void(const pa_msg&)>;
+class FrameHookScope {
+ public:
+  FrameHookScope(const Shape& s, const FrameHook& h);
+  ~FrameHookScope();
+  FrameHookScope(const FrameHookScope&) = delete;
+  FrameHookScope& operator=(const FrameHookScope&) = delete;
+
+ private:
+  const Shape* s_ = nullptr;
+};
+const FrameHook* frame_hook_for(const Shape& s);  // the newest registered for s, or null
 
 inline int term_budget(const Shape& s, const Options& o) {
   return o.max_terms > 0 ? o.max_terms : s.size();
@@ -35,7 +53,13 @@ struct QuantRun {
   const Shape& s;
   Predictor pred;
   Plan& plan;
-  QuantRun(const Shape& shape, Plan& p) : s(shape), pred(shape.rows, shape.cols), plan(p) {
+  const FrameHook* hook = nullptr;  // Options::on_frame, called after each frame is final
+  QuantRun(const Shape& shape, Plan& p)
+      : s(shape), pred(shape.rows, shape.cols), plan(p), hook(frame_hook_for(shape)) {
+    plan.errors_quantized.assign(1, shape.f.norm() > 0.0 ? 1.0 : 0.0);
+  }
+  QuantRun(const Shape& shape, Plan& p, const Options& o)
+      : s(shape), pred(shape.rows, shape.cols), plan(p), hook(o.on_frame ? &o.on_frame : nullptr) {
     plan.errors_quantized.assign(1, shape.f.norm() > 0.0 ? 1.0 : 0.0);
   }
   // The residual in hu at module n (target minus accumulator).
@@ -47,6 +71,7 @@ struct QuantRun {
     plan.items.push_back(m);
     pred.apply(m);
     plan.errors_quantized.push_back(pred.rel_error(s.f));
+    if (hook) (*hook)(m);
   }
   // A term whose contribution over [n0, n0 + len) was already computed (all else is 0).
   void push_range(const pa_msg& m, int n0, const std::vector<int32_t>& c, double rel) {
@@ -54,6 +79,7 @@ struct QuantRun {
     plan.items.push_back(m);
     pred.add_range(n0, c);
     plan.errors_quantized.push_back(rel);
+    if (hook) (*hook)(m);
   }
   void push_rect(const pa_msg& m, int x0, int y0, int w, int h, const std::vector<int32_t>& c,
                  double rel) {
@@ -61,6 +87,7 @@ struct QuantRun {
     plan.items.push_back(m);
     pred.add_rect(x0, y0, w, h, c);
     plan.errors_quantized.push_back(rel);
+    if (hook) (*hook)(m);
   }
   bool done(const Options& o) const {
     return o.target_error > 0.0 && plan.errors_quantized.back() <= o.target_error;

@@ -1,9 +1,11 @@
-// Plans to plan_t, shape requests from shape_request_t, and the planner service.
+// Plans to plan_t (whole or streamed in parts), shape requests from shape_request_t, and the
+// planner service.
 #include "pinarray/planners/plan_io.hpp"
 
 #include <chrono>     // std::chrono::system_clock
 #include <cstdio>     // std::fprintf
-#include <stdexcept>  // std::invalid_argument
+#include <stdexcept>  // std::invalid_argument, std::logic_error
+#include <utility>    // std::move
 
 #include "pinarray/planners/quantize.hpp"  // check_frame
 
@@ -15,8 +17,9 @@ static int64_t now_us() {
       .count();
 }
 
-pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const std::string& source) {
-  if (!p.unsendable.empty()) throw std::invalid_argument(p.unsendable);
+// Everything of a plan_t but its items (a whole plan's, or a stream's parts').
+static pinarray::plan_t header(int64_t plan_id, int8_t display, const std::string& source,
+                               int rows, int cols, bool wave) {
   pinarray::plan_t m;
   m.utime = now_us();
   m.version = pinarray::plan_t::VERSION;
@@ -24,27 +27,93 @@ pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const st
   m.more = false;
   m.plan_id = plan_id;
   m.source = source;
-  const bool stream = p.method == Method::Wave;
-  m.display = stream ? pinarray::plan_t::DISPLAY_RAW : display;
-  m.clear_first = !stream && display == pinarray::plan_t::DISPLAY_PROGRESSIVE;
-  m.rows = static_cast<int16_t>(p.rows);
-  m.cols = static_cast<int16_t>(p.cols);
+  m.display = wave ? pinarray::plan_t::DISPLAY_RAW : display;
+  m.clear_first = !wave && display == pinarray::plan_t::DISPLAY_PROGRESSIVE;
+  m.rows = static_cast<int16_t>(rows);
+  m.cols = static_cast<int16_t>(cols);
   m.t_msg_s = 0.0;
   m.start_utime = 0;
   // Setpoints name the module (1 + y * cols + x): right for any node map and for an array
   // split over several daemons, each of which sends only its own modules' items.
   m.addressing = pinarray::plan_t::ADDRESS_MODULE;
-  m.num_items = static_cast<int32_t>(p.items.size());
-  for (const pa_msg& it : p.items) {
-    check_frame(it);  // never publish a frame the daemon would have to clamp
-    pinarray::plan_item_t i;
-    i.kind = it.kind;
-    i.node = it.node;
-    i.replace = it.replace != 0;
-    for (int k = 0; k < 7; ++k) i.field[k] = k < PA_MAX_FIELDS ? it.f[k] : 0;
-    m.items.push_back(i);
-  }
+  m.num_items = 0;
   return m;
+}
+
+static pinarray::plan_item_t to_item(const pa_msg& it) {
+  check_frame(it);  // never publish a frame the daemon would have to clamp
+  pinarray::plan_item_t i;
+  i.kind = it.kind;
+  i.node = it.node;
+  i.replace = it.replace != 0;
+  for (int k = 0; k < 7; ++k) i.field[k] = k < PA_MAX_FIELDS ? it.f[k] : 0;
+  return i;
+}
+
+pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const std::string& source) {
+  if (!p.unsendable.empty()) throw std::invalid_argument(p.unsendable);
+  pinarray::plan_t m =
+      header(plan_id, display, source, p.rows, p.cols, p.method == Method::Wave);
+  m.num_items = static_cast<int32_t>(p.items.size());
+  for (const pa_msg& it : p.items) m.items.push_back(to_item(it));
+  return m;
+}
+
+PlanStreamer::PlanStreamer(lcm::LCM& lcm, std::string channel, int64_t plan_id, int8_t display,
+                           std::string source, int rows, int cols)
+    : lcm_(lcm),
+      channel_(std::move(channel)),
+      pending_(header(plan_id, display, source, rows, cols, false)) {
+  pending_.items.reserve(64);
+}
+
+PlanStreamer::~PlanStreamer() {
+  if (parts_ > 0 && !finished_) {
+    pending_.items.clear();  // frames of a failed plan: not sent
+    publish(false);
+  }
+}
+
+void PlanStreamer::frame(const pa_msg& m) {
+  if (finished_) throw std::logic_error("PlanStreamer: frame after finish");
+  pending_.items.push_back(to_item(m));
+  if (parts_ == 0 || std::chrono::steady_clock::now() - last_ >= kStreamPartInterval)
+    publish(true);
+}
+
+void PlanStreamer::finish() {
+  if (finished_) return;
+  publish(false);
+}
+
+void PlanStreamer::publish(bool more) {
+  pending_.utime = now_us();
+  pending_.first_item = first_;
+  pending_.more = more;
+  pending_.num_items = static_cast<int32_t>(pending_.items.size());
+  if (lcm_.publish(channel_, &pending_) != 0)
+    std::fprintf(stderr, "pinarray-plan: LCM publish of plan %lld part %d failed\n",
+                 static_cast<long long>(pending_.plan_id), parts_);
+  last_ = std::chrono::steady_clock::now();
+  last_utime_ = now_us();
+  if (parts_ == 0) first_utime_ = last_utime_;
+  ++parts_;
+  first_ += pending_.num_items;
+  pending_.items.clear();
+  if (!more) finished_ = true;
+}
+
+Plan plan_and_stream(const Shape& shape, Method method, Options o, PlanStreamer& st) {
+  if (!streams_frames(method))
+    throw std::invalid_argument(std::string(method_name(method)) +
+                                " plans are not streamed (its frames are final only at the end)");
+  o.on_frame = [&st](const pa_msg& m) { st.frame(m); };
+  Plan p = plan(shape, method, o);  // throws: st's destructor closes the stream
+  if (st.frames() != static_cast<int>(p.items.size()))
+    throw std::logic_error("streamed " + std::to_string(st.frames()) + " frames of a plan with " +
+                           std::to_string(p.items.size()));
+  st.finish();
+  return p;
 }
 
 Request from_lcm(const pinarray::shape_request_t& r) {
@@ -99,8 +168,18 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
   pinarray::plan_t out;
   try {
     const Request q = from_lcm(r);
+    const std::string source = std::string("pinarray-plan ") + method_name(q.method);
+    if (streams_frames(q.method)) {
+      // Streamed: parts go out from the planner's thread as it plans; a plan that fails
+      // midway is closed with an empty last part (its frames sent so far stay valid).
+      PlanStreamer st(lcm_, plan_channel_, q.id, q.display, source, q.shape.rows, q.shape.cols);
+      plan_and_stream(q.shape, q.method, q.options, st);
+      last_parts_ = st.parts();
+      ++handled_;
+      return true;
+    }
     const Plan p = plan(q.shape, q.method, q.options);
-    out = to_lcm(p, q.id, q.display, std::string("pinarray-plan ") + method_name(q.method));
+    out = to_lcm(p, q.id, q.display, source);
   } catch (const std::exception& e) {
     ++rejected_;
     last_error_ = e.what();
@@ -109,6 +188,7 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
     return false;
   }
   lcm_.publish(plan_channel_, &out);
+  last_parts_ = 1;
   ++handled_;
   return true;
 }

@@ -1,7 +1,11 @@
 // plan(): the one entry point, method names, and the curve helpers.
 #include "pinarray/planners/planner.hpp"
 
+#include <iterator>   // std::next
+#include <mutex>      // std::mutex, std::lock_guard
 #include <stdexcept>  // std::invalid_argument
+#include <utility>    // std::pair
+#include <vector>     // std::vector
 
 #include "internal.hpp"  // plan_* per method
 
@@ -82,6 +86,42 @@ void align_curves(Plan& p) {
 }
 }  // namespace detail
 
+bool streams_frames(Method m) {
+  return m == Method::Mp || m == Method::Mp2d || m == Method::Rbf;
+}
+
+namespace detail {
+namespace {
+std::mutex g_hooks_mu;
+std::vector<std::pair<const Shape*, const FrameHook*>> g_hooks;  // plans running with a hook
+}  // namespace
+
+FrameHookScope::FrameHookScope(const Shape& s, const FrameHook& h) {
+  if (!h) return;
+  std::lock_guard<std::mutex> lk(g_hooks_mu);
+  g_hooks.emplace_back(&s, &h);
+  s_ = &s;
+}
+
+FrameHookScope::~FrameHookScope() {
+  if (!s_) return;
+  std::lock_guard<std::mutex> lk(g_hooks_mu);
+  for (auto it = g_hooks.rbegin(); it != g_hooks.rend(); ++it) {
+    if (it->first == s_) {
+      g_hooks.erase(std::next(it).base());
+      return;
+    }
+  }
+}
+
+const FrameHook* frame_hook_for(const Shape& s) {
+  std::lock_guard<std::mutex> lk(g_hooks_mu);
+  for (auto it = g_hooks.rbegin(); it != g_hooks.rend(); ++it)
+    if (it->first == &s) return it->second;
+  return nullptr;
+}
+}  // namespace detail
+
 Plan plan(const Shape& shape, Method method, const Options& o) {
   if (shape.rows < 1 || shape.cols < 1 || shape.f.size() != shape.size())
     throw std::invalid_argument("shape size does not match rows x cols");
@@ -90,6 +130,7 @@ Plan plan(const Shape& shape, Method method, const Options& o) {
   if (!shape.f.allFinite()) throw std::invalid_argument("shape contains NaN or infinite heights");
   if (o.max_terms < 0) throw std::invalid_argument("terms must be >= 0");
   if (o.target_error < 0) throw std::invalid_argument("target error must be >= 0");
+  const detail::FrameHookScope hook(shape, streams_frames(method) ? o.on_frame : detail::FrameHook{});
   switch (method) {
     case Method::Sequential:
       return detail::plan_sequential(shape, o);

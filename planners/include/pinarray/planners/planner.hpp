@@ -1,8 +1,9 @@
 // Public API of the planners: a target shape in, the ordered frames out, with both error curves.
 #pragma once
 
-#include <cstdint>  // int32_t
-#include <string>   // std::string
+#include <cstdint>     // int32_t
+#include <functional>  // std::function
+#include <string>      // std::string
 #include <vector>   // std::vector
 
 #include <Eigen/Core>  // Eigen::VectorXd
@@ -27,7 +28,18 @@ struct Options {
   double wave_period_s = 3.0;
   double t_msg_s = 0.005;
   double wave_amplitude = 0.5;  // strokes
+  // Methods with streams_frames(method): called with each frame of the quantized run as soon
+  // as it is final, in plan order, on the thread that runs that run (a pool thread): lets a
+  // caller stream a plan out while it is planned (PlanStreamer). The frames are exactly
+  // Plan::items. The planner waits for it: keep it short. Other methods never call it.
+  std::function<void(const pa_msg&)> on_frame;
 };
+
+// True for the greedy methods (mp, mp2d, rbf): each frame is final once chosen, so a plan can
+// go out while it is planned (Options::on_frame). The others fix their frames only at the end
+// (dct: all coefficients, then sorted; omp: every amplitude re-fitted after the last atom;
+// sequential: sorted setpoints; wave: a stream of whole plans already).
+bool streams_frames(Method m);
 
 // One term of the float64 approximation, before quantization. Values by kind:
 // SETPOINT {module, value}; T_DCT1D {t, a}; T_DCT2D {u, v, a}; T_GABOR1D {a, s, p, xi, phi};
