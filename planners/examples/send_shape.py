@@ -39,18 +39,26 @@ def main() -> int:
     req.display = plan_t.DISPLAY_PROGRESSIVE
 
     lc = lcm.LCM(a.url) if a.url else lcm.LCM()
-    got = []
-    lc.subscribe("PINARRAY_PLAN", lambda ch, data: got.append(plan_t.decode(data)))
+    got = []  # parts of our plan: mp, mp2d and rbf plans are streamed (first_item, more)
+
+    def on_plan(ch, data):
+        p = plan_t.decode(data)
+        if p.plan_id == req.request_id:
+            got.append(p)
+
+    lc.subscribe("PINARRAY_PLAN", on_plan)
     lc.publish("PINARRAY_SHAPE", req.encode())
     end = time.time() + a.timeout
-    while not got and time.time() < end:
+    while (not got or got[-1].more) and time.time() < end:
         lc.handle_timeout(100)
-    if not got:
-        print("no plan came back (is `pinarray-plan --serve` running?)", file=sys.stderr)
+    if not got or got[-1].more:
+        print("no (complete) plan came back (is `pinarray-plan --serve` running?)", file=sys.stderr)
         return 1
+    items = [it for p in got for it in p.items]
     p = got[0]
-    print(f"plan {p.plan_id} from '{p.source}': {p.num_items} frames for {p.rows}x{p.cols}")
-    for it in p.items:
+    print(f"plan {p.plan_id} from '{p.source}': {len(items)} frames for {p.rows}x{p.cols}"
+          f" in {len(got)} part(s)")
+    for it in items:
         print(f"  kind {it.kind} node {it.node} replace {bool(it.replace)} fields {list(it.field)}")
     return 0
 

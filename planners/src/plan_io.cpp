@@ -169,7 +169,7 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
   try {
     const Request q = from_lcm(r);
     const std::string source = std::string("pinarray-plan ") + method_name(q.method);
-    if (streams_frames(q.method)) {
+    if (streaming_ && streams_frames(q.method)) {
       // Streamed: parts go out from the planner's thread as it plans; a plan that fails
       // midway is closed with an empty last part (its frames sent so far stay valid).
       PlanStreamer st(lcm_, plan_channel_, q.id, q.display, source, q.shape.rows, q.shape.cols);

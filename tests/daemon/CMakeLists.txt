@@ -1,6 +1,7 @@
 # Daemon tests: unit tests, the sanitizer fuzz run, systemd checks, the end-to-end sim run with
 # the Python client, and the AF_CAN tests the vcan VM runs (pinarray_vcan_test).
-set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config test_daemon)
+set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config test_daemon
+    test_stream)
 foreach(t ${DAEMON_UNIT_TESTS})
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE pinarrayd_lib GTest::gtest_main)
@@ -8,6 +9,20 @@ foreach(t ${DAEMON_UNIT_TESTS})
   gtest_discover_tests(${t} TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30)
 endforeach()
 target_compile_definitions(test_config PRIVATE PINARRAYD_DEFAULT_TOML="${PINARRAYD_SOURCE_DIR}/pinarrayd.toml")
+
+# Streamed plans end to end: the planner service -> LCM -> the daemon's sim bus (needs planners/).
+if(TARGET pinarray_planners)
+  add_executable(test_stream_e2e test_stream_e2e.cpp)
+  target_link_libraries(test_stream_e2e PRIVATE pinarrayd_lib pinarray_planners GTest::gtest_main)
+  target_compile_options(test_stream_e2e PRIVATE ${PINARRAY_WARNINGS})
+  gtest_discover_tests(test_stream_e2e TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30
+                       PROPERTIES LABELS "planners")
+  # Not a test: request -> first frame on the bus, whole vs streamed (docs/bench/stream.md).
+  add_executable(bench_stream bench_stream.cpp)
+  target_link_libraries(bench_stream PRIVATE pinarrayd_lib pinarray_planners)
+  target_include_directories(bench_stream SYSTEM PRIVATE ${CLI11_INCLUDE})
+  target_compile_options(bench_stream PRIVATE ${PINARRAY_WARNINGS})
+endif()
 
 # The LCM bytes -> validation -> frame path under ASan/UBSan: the daemon's validation sources
 # and the shared C core compiled again with the sanitizers (the generated LCM types are headers).

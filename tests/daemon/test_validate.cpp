@@ -228,3 +228,55 @@ TEST(Validate, ModuleAddressingRejectsAlikeOnEveryBus) {
   p.addressing = plan_t::ADDRESS_MODULE;
   EXPECT_NE(why(p).find("needs the plan's rows and cols"), std::string::npos);
 }
+
+TEST(Validate, StreamedPartsGetClearBeforeTheFirstAndLatchAfterTheLast) {
+  auto part = [](int first, bool more, int8_t display, bool clear_first, int n = 1) {
+    std::vector<pinarray::plan_item_t> items;
+    for (int i = 0; i < n; ++i) items.push_back(item(PA_K_T_DCT1D, 0, {500 + i, 1}));
+    plan_t p = plan(items, display, clear_first);
+    p.first_item = first;
+    p.more = more;
+    return p;
+  };
+  const int8_t L = plan_t::DISPLAY_LATCHED, P = plan_t::DISPLAY_PROGRESSIVE;
+  PlanResult r = validate_plan(part(0, true, L, false, 2), kL);  // CLEAR(hold), 2, no LATCH
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 3u);
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[0], frame(PA_K_CTL_CLEAR, 0, {1})));
+  EXPECT_EQ(r.slots, 3);
+  EXPECT_TRUE(r.more);
+  r = validate_plan(part(2, true, L, false), kL);  // a middle part: its item only
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 1u);
+  EXPECT_EQ(r.first_item, 2);
+  r = validate_plan(part(3, false, L, false), kL);  // the last: item, LATCH
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 2u);
+  EXPECT_TRUE(testing_pa::same(r.plan.frames[1], frame(PA_K_CTL_LATCH, 0, {})));
+  r = validate_plan(part(3, false, L, false, 0), kL);  // an empty last part: just the LATCH
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 1u);
+  r = validate_plan(part(3, false, P, true, 0), kL);  // empty last part, progressive: nothing
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_TRUE(r.plan.frames.empty());
+  r = validate_plan(part(4, true, P, true), kL);  // clear_first only before part 0
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 1u);
+  r = validate_plan(part(0, true, P, true), kL);
+  ASSERT_TRUE(r.ok) << r.reason;
+  ASSERT_EQ(r.plan.frames.size(), 2u);
+  EXPECT_NE(why(part(4, true, P, true, 0)).find("must be the last"), std::string::npos);
+  EXPECT_NE(why(part(-1, true, P, true)).find("first_item"), std::string::npos);
+  EXPECT_NE(why(part(4096, true, P, true)).find("beyond 4096"), std::string::npos);
+  plan_t shared = part(0, true, P, true);
+  shared.start_utime = 5;
+  EXPECT_NE(why(shared).find("start_utime 0"), std::string::npos);
+  // Item numbers in reasons are the item's place in the whole plan.
+  plan_t bad = part(7, true, P, false, 2);
+  bad.items[1].field[0] = 40000;
+  EXPECT_NE(why(bad).find("item 8"), std::string::npos) << why(bad);
+  // The wire pre-check knows the new fields' bytes: a streamed part passes it.
+  const std::vector<uint8_t> b = testing_pa::bytes(part(5, true, L, false, 3));
+  EXPECT_EQ(check_plan_wire(b.data(), b.size()), "");
+  EXPECT_TRUE(plan_from_bytes(b.data(), b.size(), kL).ok);
+}

@@ -2,6 +2,7 @@
 // core, atom models against pa_eval, codes, the wave stream, bad input and the LCM service.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
 
+#include <chrono>  // std::chrono::steady_clock
 #include <cmath>   // std::abs
 #include <cstdio>  // std::fopen
 #include <random>  // std::mt19937
@@ -562,4 +563,159 @@ TEST(Service, PlansGoodRequestsAndPublishesNothingForBadOnes) {
   EXPECT_EQ(sink.got.size(), 1u);
   EXPECT_EQ(svc.rejected(), 3);
   EXPECT_EQ(svc.handled(), 1);
+}
+
+// --- Streaming (Options::on_frame, PlanStreamer) -----------------------------------------------
+
+static pp::Options terms(int n) {
+  pp::Options o;
+  o.max_terms = n;
+  return o;
+}
+
+static bool same_msg(const pa_msg& a, const pa_msg& b) {
+  if (a.kind != b.kind || a.node != b.node || a.replace != b.replace) return false;
+  for (int k = 0; k < PA_MAX_FIELDS; ++k)
+    if (a.f[k] != b.f[k]) return false;
+  return true;
+}
+
+TEST(Stream, OnFrameSeesEveryFrameOfTheGreedyMethodsInOrder) {
+  for (pp::Method m : pp::all_methods()) {
+    pp::Options o;
+    o.max_terms = 40;
+    std::vector<pa_msg> seen;
+    o.on_frame = [&](const pa_msg& f) { seen.push_back(f); };
+    const auto p = pp::plan(shape("random", 12, 12), m, o);
+    if (!pp::streams_frames(m)) {
+      EXPECT_TRUE(seen.empty()) << pp::method_name(m) << ": frames final only at the end";
+      continue;
+    }
+    ASSERT_EQ(seen.size(), p.items.size()) << pp::method_name(m);
+    ASSERT_FALSE(seen.empty()) << pp::method_name(m);
+    for (size_t i = 0; i < seen.size(); ++i)
+      EXPECT_TRUE(same_msg(seen[i], p.items[i])) << pp::method_name(m) << " frame " << i;
+    // The hook changes nothing: the same plan without it.
+    const auto q = pp::plan(shape("random", 12, 12), m, terms(40));
+    ASSERT_EQ(q.items.size(), p.items.size());
+    for (size_t i = 0; i < q.items.size(); ++i) EXPECT_TRUE(same_msg(q.items[i], p.items[i]));
+  }
+}
+
+TEST(Stream, At64x64TheFirstFrameComesEarlyInThePlan) {
+  // The point of streaming: a greedy plan's first frame exists long before the plan is done
+  // (mp2d plans 200 terms at 64x64 in tens of ms; its first is ready within ~0.2 ms).
+  for (pp::Method m : {pp::Method::Mp, pp::Method::Mp2d}) {
+    pp::Options o;
+    o.max_terms = 200;
+    using clk = std::chrono::steady_clock;
+    clk::time_point first{};
+    int n = 0;
+    o.on_frame = [&](const pa_msg&) {
+      if (n++ == 0) first = clk::now();
+    };
+    const auto t0 = clk::now();
+    const auto p = pp::plan(shape("parabola", 64, 64), m, o);
+    const auto t1 = clk::now();
+    ASSERT_EQ(n, 200);
+    ASSERT_EQ(p.items.size(), 200u);
+    EXPECT_LT((first - t0).count() * 10, (t1 - t0).count())
+        << pp::method_name(m) << ": first frame after "
+        << std::chrono::duration<double, std::milli>(first - t0).count() << " ms of "
+        << std::chrono::duration<double, std::milli>(t1 - t0).count() << " ms";
+  }
+}
+
+struct PlanSink {
+  std::vector<pinarray::plan_t> got;
+  void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::plan_t* m) {
+    got.push_back(*m);
+  }
+};
+
+TEST(Service, StreamsGreedyPlansInPartsThatAddUpToThePlan) {
+  lcm::LCM lcm("memq://");
+  ASSERT_TRUE(lcm.good());
+  pp::PlanService svc(lcm);
+  PlanSink sink;
+  lcm.subscribe(pp::kPlanChannel, &PlanSink::on, &sink);
+  pinarray::shape_request_t r;
+  r.utime = 0;
+  r.version = pinarray::shape_request_t::VERSION;
+  r.request_id = 77;
+  r.rows = 48;
+  r.cols = 48;
+  r.num_heights = 48 * 48;
+  const Eigen::VectorXd z = pp::named_heights("parabola", 48, 48);
+  r.heights.assign(z.data(), z.data() + z.size());
+  r.normalization = pinarray::shape_request_t::NORM_PAPER;
+  r.method = "mp2d";
+  r.max_terms = 150;
+  r.target_error = 0;
+  r.display = pinarray::plan_t::DISPLAY_LATCHED;
+  ASSERT_TRUE(svc.handle(r)) << svc.last_error();
+  while (lcm.handleTimeout(50) > 0) {
+  }
+  const pp::Request q = pp::from_lcm(r);
+  const auto want = pp::plan(q.shape, q.method, q.options);
+  ASSERT_EQ(want.items.size(), 150u);
+  ASSERT_GE(sink.got.size(), 3u) << "a plan of tens of ms goes in parts of ~1 ms";
+  EXPECT_EQ(static_cast<int>(sink.got.size()), svc.last_parts());
+  EXPECT_EQ(sink.got[0].num_items, 1) << "part 0 as soon as the first frame exists";
+  size_t next = 0;
+  for (size_t k = 0; k < sink.got.size(); ++k) {
+    const pinarray::plan_t& p = sink.got[k];
+    EXPECT_EQ(p.version, pinarray::plan_t::VERSION);
+    EXPECT_EQ(p.plan_id, 77);
+    EXPECT_EQ(p.display, pinarray::plan_t::DISPLAY_LATCHED);
+    EXPECT_EQ(p.first_item, static_cast<int32_t>(next));
+    EXPECT_EQ(p.more, k + 1 < sink.got.size());
+    EXPECT_EQ(p.start_utime, 0);
+    EXPECT_EQ(p.num_items, static_cast<int32_t>(p.items.size()));
+    for (const pinarray::plan_item_t& it : p.items) {
+      ASSERT_LT(next, want.items.size());
+      const pa_msg& m = want.items[next++];
+      EXPECT_EQ(it.kind, m.kind);
+      for (int f = 0; f < PA_MAX_FIELDS; ++f) EXPECT_EQ(it.field[f], m.f[f]) << "item " << next;
+    }
+  }
+  EXPECT_EQ(next, want.items.size());
+  // Non-greedy methods still publish one whole plan.
+  sink.got.clear();
+  r.method = "dct2d";
+  ASSERT_TRUE(svc.handle(r));
+  while (lcm.handleTimeout(50) > 0) {
+  }
+  ASSERT_EQ(sink.got.size(), 1u);
+  EXPECT_FALSE(sink.got[0].more);
+  EXPECT_EQ(sink.got[0].first_item, 0);
+  EXPECT_EQ(sink.got[0].num_items, 150);
+}
+
+TEST(Service, AStreamerLeftUnfinishedClosesItsStream) {
+  lcm::LCM lcm("memq://");
+  ASSERT_TRUE(lcm.good());
+  PlanSink sink;
+  lcm.subscribe(pp::kPlanChannel, &PlanSink::on, &sink);
+  {
+    pp::PlanStreamer st(lcm, pp::kPlanChannel, 5, pinarray::plan_t::DISPLAY_PROGRESSIVE, "test",
+                        4, 4);
+    const auto p = pp::plan(shape("parabola", 4, 4), pp::Method::Mp, terms(3));
+    for (const pa_msg& m : p.items) st.frame(m);  // the plan failed before finish()
+  }
+  {
+    pp::PlanStreamer unused(lcm, pp::kPlanChannel, 6, 0, "test", 4, 4);  // nothing sent: no part
+  }
+  while (lcm.handleTimeout(50) > 0) {
+  }
+  ASSERT_GE(sink.got.size(), 2u);
+  EXPECT_EQ(sink.got[0].first_item, 0);
+  EXPECT_TRUE(sink.got[0].more);
+  const pinarray::plan_t& last = sink.got.back();
+  EXPECT_EQ(last.plan_id, 5);
+  EXPECT_FALSE(last.more);
+  EXPECT_EQ(last.num_items, 0) << "an empty last part: the daemon closes the stream at once";
+  int total = 0;
+  for (const auto& p : sink.got) total += p.num_items;
+  EXPECT_LE(total, 3);
 }

@@ -1,0 +1,348 @@
+// Streamed plans (plan_t.first_item, more) in the daemon on its simulated bus: parts append in
+// order, bad parts are rejected and change nothing, latched streams latch once, a stalled
+// stream is closed after the timeout, underruns are counted (no burst after one), and the
+// prediction and the restart after a bus recovery cover the appended frames.
+#include <gtest/gtest.h>  // TEST, EXPECT_*, ASSERT_*
+#include <unistd.h>       // getpid
+
+#include <atomic>      // std::atomic
+#include <chrono>      // std::chrono::milliseconds
+#include <functional>  // std::function
+#include <memory>      // std::unique_ptr
+#include <mutex>       // std::mutex
+#include <string>      // std::string
+#include <thread>      // std::thread
+#include <vector>      // std::vector
+
+#include "daemon.hpp"                  // Daemon
+#include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
+#include "pinarray/command_t.hpp"      // pinarray::command_t
+#include "pinarray/status_t.hpp"       // pinarray::status_t
+#include "plan_validate.hpp"           // validate_plan
+#include "test_helpers.hpp"            // testing_pa::plan, item, bytes, same
+
+using namespace pinarrayd;
+
+namespace {
+
+struct SentFrame {
+  pa_frame f;
+  int64_t plan_id;
+  int64_t t_ns;
+};
+
+// A daemon on the sim bus with every frame it hands to the bus recorded.
+struct Rig {
+  Config cfg;
+  std::unique_ptr<Daemon> d;
+  std::atomic<bool> stop{false};
+  std::thread loop;
+  std::mutex mu;
+  std::vector<SentFrame> sent;
+  explicit Rig(int port_offset, double stream_timeout_s = 0.5) {
+    cfg.bus = "sim";
+    cfg.lcm_url =
+        "udpm://239.255.76.67:" + std::to_string(22000 + (getpid() + port_offset) % 30000) +
+        "?ttl=0";
+    cfg.realtime = false;
+    cfg.t_msg_s = 0.002;
+    cfg.array_hz = 100;
+    cfg.status_hz = 100;
+    cfg.sim_tau_s = 0.005;
+    cfg.stream_timeout_s = stream_timeout_s;
+    EXPECT_EQ(finish_config(&cfg), "");
+    d = std::make_unique<Daemon>(cfg);
+    d->set_extra_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) {
+      std::lock_guard<std::mutex> lk(mu);
+      sent.push_back({f, id, t});
+    });
+    EXPECT_EQ(d->start(), "");
+    loop = std::thread([this] { d->run(stop); });
+    // The geometry frames go first.
+    EXPECT_TRUE(wait_for([&] { return d->scheduler().counters().queue_depth == 0; }, 3000));
+  }
+  ~Rig() {
+    stop = true;
+    if (loop.joinable()) loop.join();
+  }
+  static bool wait_for(const std::function<bool()>& ok, int ms) {
+    for (int i = 0; i < ms; ++i) {
+      if (ok()) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return ok();
+  }
+  void send(const pinarray::plan_t& p) {
+    const std::vector<uint8_t> b = testing_pa::bytes(p);
+    d->handle_plan_bytes(b.data(), b.size());
+  }
+  std::vector<SentFrame> of_plan(int64_t id) {
+    std::lock_guard<std::mutex> lk(mu);
+    std::vector<SentFrame> v;
+    for (const SentFrame& s : sent)
+      if (s.plan_id == id) v.push_back(s);
+    return v;
+  }
+  bool drained() {
+    const SchedulerCounters c = d->scheduler().counters();
+    return c.queue_depth == 0;
+  }
+};
+
+std::vector<pinarray::plan_item_t> terms(int n, int from = 0) {
+  std::vector<pinarray::plan_item_t> v;
+  for (int i = from; i < from + n; ++i)
+    v.push_back(testing_pa::item(PA_K_T_RBF, 0, {2000 + 300 * i, 9000 - 250 * i, 60 + i, 40 + i}));
+  return v;
+}
+
+pinarray::plan_t part(int64_t id, int first_item, std::vector<pinarray::plan_item_t> items,
+                      bool more, int8_t display = pinarray::plan_t::DISPLAY_PROGRESSIVE,
+                      bool clear_first = true) {
+  pinarray::plan_t p = testing_pa::plan(std::move(items), display, clear_first, id);
+  p.first_item = first_item;
+  p.more = more;
+  return p;
+}
+
+// The frames a whole plan of these items becomes (what the stream must add up to).
+std::vector<pa_frame> whole(std::vector<pinarray::plan_item_t> items, int8_t display,
+                            bool clear_first) {
+  const PlanResult r =
+      validate_plan(testing_pa::plan(std::move(items), display, clear_first, 99),
+                    Layout::raster(4, 4));
+  EXPECT_TRUE(r.ok) << r.reason;
+  return r.plan.frames;
+}
+
+void expect_frames(const std::vector<SentFrame>& got, const std::vector<pa_frame>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (size_t i = 0; i < want.size(); ++i)
+    EXPECT_TRUE(testing_pa::same(got[i].f, want[i])) << "frame " << i;
+}
+
+int count_kind(const std::vector<SentFrame>& v, uint8_t kind) {
+  int n = 0;
+  for (const SentFrame& s : v) {
+    pa_msg m{};
+    if (pa_decode(&s.f, &m) == PA_OK && m.kind == kind) ++n;
+  }
+  return n;
+}
+
+}  // namespace
+
+TEST(Stream, PartsAppendInOrderAsOnePlan) {
+  Rig r(1);
+  r.send(part(11, 0, terms(3), true));
+  r.send(part(11, 3, terms(2, 3), true));
+  r.send(part(11, 5, terms(1, 5), false));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(11).size() >= 7 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  // CLEAR once, then the six items in order: the frames of the same plan sent whole.
+  expect_frames(r.of_plan(11), whole(terms(6), pinarray::plan_t::DISPLAY_PROGRESSIVE, true));
+  const DaemonCounters c = r.d->counters();
+  EXPECT_EQ(c.plans_rejected, 0) << c.last_reject_reason;
+  EXPECT_EQ(c.stream_parts, 2);
+  EXPECT_EQ(r.d->scheduler().counters().plans_completed, 1);
+}
+
+TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
+  Rig r(2);
+  // No stream open: a continuation is rejected.
+  r.send(part(20, 1, terms(1), true));
+  EXPECT_EQ(r.d->counters().plans_rejected, 1);
+  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"),
+            std::string::npos)
+      << r.d->counters().last_reject_reason;
+  EXPECT_EQ(r.d->scheduler().counters().current_plan_id, 0);
+
+  pinarray::plan_t p0 = part(21, 0, terms(2), true);
+  p0.t_msg_s = 0.02;  // slow: the checks below happen while it is going out
+  r.send(p0);
+  const int64_t depth = r.d->scheduler().counters().queue_depth;
+  auto cont = [&](int64_t id, int first, int n, bool more) {
+    pinarray::plan_t p = part(id, first, terms(n, first), more);
+    p.t_msg_s = 0.02;
+    return p;
+  };
+  r.send(cont(22, 2, 1, true));  // another plan_id
+  EXPECT_NE(r.d->counters().last_reject_reason.find("the open stream is plan 21"),
+            std::string::npos)
+      << r.d->counters().last_reject_reason;
+  r.send(cont(21, 3, 1, true));  // a gap
+  EXPECT_NE(r.d->counters().last_reject_reason.find("expected item 2"), std::string::npos)
+      << r.d->counters().last_reject_reason;
+  r.send(cont(21, 1, 1, true));  // a repeat
+  EXPECT_NE(r.d->counters().last_reject_reason.find("expected item 2"), std::string::npos);
+  pinarray::plan_t other_display = cont(21, 2, 1, true);
+  other_display.display = pinarray::plan_t::DISPLAY_LATCHED;
+  r.send(other_display);
+  EXPECT_NE(r.d->counters().last_reject_reason.find("differ from its first part"),
+            std::string::npos)
+      << r.d->counters().last_reject_reason;
+  pinarray::plan_t shared = cont(21, 2, 1, true);
+  shared.start_utime = 1;
+  r.send(shared);
+  EXPECT_NE(r.d->counters().last_reject_reason.find("start_utime 0"), std::string::npos);
+  pinarray::plan_t bad_field = cont(21, 2, 1, true);
+  bad_field.items[0].field[0] = 40000;  // beyond the amplitude's range: would be clamped
+  r.send(bad_field);
+  EXPECT_NE(r.d->counters().last_reject_reason.find("item 2"), std::string::npos)
+      << r.d->counters().last_reject_reason;
+  EXPECT_EQ(r.d->counters().plans_rejected, 7);
+  EXPECT_EQ(r.d->counters().stream_parts, 0);
+  EXPECT_LE(r.d->scheduler().counters().queue_depth, depth) << "nothing was appended";
+  // The right part still continues the stream; after the last part nothing more is taken.
+  r.send(cont(21, 2, 1, false));
+  EXPECT_EQ(r.d->counters().stream_parts, 1);
+  r.send(cont(21, 3, 1, false));
+  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"),
+            std::string::npos);
+  EXPECT_EQ(r.d->counters().plans_rejected, 8);
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(21).size() >= 4 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  expect_frames(r.of_plan(21), whole(terms(3), pinarray::plan_t::DISPLAY_PROGRESSIVE, true));
+}
+
+TEST(Stream, LatchedStreamLatchesOnceAfterTheLastPart) {
+  Rig r(3);
+  const int8_t L = pinarray::plan_t::DISPLAY_LATCHED;
+  r.send(part(31, 0, terms(2), true, L, false));
+  r.send(part(31, 2, terms(2, 2), true, L, false));
+  // Everything so far is out: CLEAR(hold) and four terms, no LATCH yet.
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(31).size() >= 5 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(r.of_plan(31).size(), 5u);
+  EXPECT_EQ(count_kind(r.of_plan(31), PA_K_CTL_LATCH), 0);
+  r.send(part(31, 4, terms(1, 4), false, L, false));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(31).size() >= 7 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  expect_frames(r.of_plan(31), whole(terms(5), L, false));  // CLEAR(1), 5 terms, one LATCH
+  EXPECT_EQ(count_kind(r.of_plan(31), PA_K_CTL_LATCH), 1);
+  EXPECT_EQ(count_kind(r.of_plan(31), PA_K_CTL_CLEAR), 1);
+  EXPECT_EQ(r.d->counters().plans_rejected, 0) << r.d->counters().last_reject_reason;
+}
+
+TEST(Stream, StalledStreamIsClosedAfterTheTimeout) {
+  Rig r(4, 0.1);
+  const int8_t L = pinarray::plan_t::DISPLAY_LATCHED;
+  r.send(part(41, 0, terms(3), true, L, false));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(41).size() >= 4; }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  EXPECT_EQ(r.d->counters().streams_timed_out, 0) << "not before the timeout";
+  EXPECT_EQ(count_kind(r.of_plan(41), PA_K_CTL_LATCH), 0);
+  ASSERT_TRUE(Rig::wait_for([&] { return r.d->counters().streams_timed_out == 1; }, 2000));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(41).size() >= 5 && r.drained(); }, 2000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // Closed as if the last part had come: LATCH once, then nothing more is taken.
+  expect_frames(r.of_plan(41), whole(terms(3), L, false));
+  r.send(part(41, 3, terms(1, 3), false, L, false));
+  EXPECT_EQ(r.d->counters().plans_rejected, 1);
+  EXPECT_EQ(r.d->counters().streams_timed_out, 1);
+  // A progressive stream times out too (no frame added), and a new plan replaces a stream.
+  r.send(part(42, 0, terms(1), true));
+  r.send(part(43, 0, terms(2), true));
+  r.send(part(42, 1, terms(1, 1), false));
+  EXPECT_NE(r.d->counters().last_reject_reason.find("the open stream is plan 43"),
+            std::string::npos);
+  ASSERT_TRUE(Rig::wait_for([&] { return r.d->counters().streams_timed_out == 2; }, 2000));
+  EXPECT_EQ(count_kind(r.of_plan(43), PA_K_CTL_LATCH), 0);
+}
+
+TEST(Stream, UnderrunIsCountedAndTheNextFrameKeepsThePeriod) {
+  Rig r(5);
+  struct StatusSub {
+    std::mutex mu;
+    pinarray::status_t last{};
+    bool any = false;
+    void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::status_t* s) {
+      std::lock_guard<std::mutex> lk(mu);
+      last = *s;
+      any = true;
+    }
+  } sub;
+  lcm::LCM lc(r.cfg.lcm_url);
+  lc.subscribe(r.cfg.prefix + "STATUS", &StatusSub::on, &sub);
+  std::atomic<bool> done{false};
+  std::thread rx([&] {
+    while (!done) lc.handleTimeout(10);
+  });
+  r.send(part(51, 0, terms(2), true));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(51).size() >= 3; }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));  // 15 periods with nothing to send
+  EXPECT_EQ(r.d->scheduler().counters().stream_underruns, 0) << "counted when the part comes";
+  const int64_t t_part = mono_ns();
+  r.send(part(51, 2, terms(4, 2), false));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(51).size() >= 7 && r.drained(); }, 3000));
+  const std::vector<SentFrame> v = r.of_plan(51);
+  EXPECT_EQ(r.d->scheduler().counters().stream_underruns, 1);
+  const int64_t t_msg = 2000000;
+  EXPECT_GE(v[3].t_ns, t_part) << "the appended part's first frame went after it came";
+  for (size_t i = 4; i < v.size(); ++i) {
+    // No burst to make up for the gap: the appended frames keep T_msg apart (the sim's
+    // hand-off is on time to well under a period).
+    EXPECT_GE(v[i].t_ns - v[i - 1].t_ns, t_msg * 9 / 10) << "frame " << i;
+  }
+  ASSERT_TRUE(Rig::wait_for(
+      [&] {
+        std::lock_guard<std::mutex> lk(sub.mu);
+        return sub.any && sub.last.stream_underruns == 1;
+      },
+      2000))
+      << "status_t.stream_underruns";
+  done = true;
+  rx.join();
+}
+
+TEST(Stream, PredictionAndRestartCoverTheAppendedParts) {
+  Rig r(6);
+  struct ArraySub {
+    std::mutex mu;
+    pinarray::array_state_t last{};
+    void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::array_state_t* a) {
+      std::lock_guard<std::mutex> lk(mu);
+      last = *a;
+    }
+    pinarray::array_state_t get() {
+      std::lock_guard<std::mutex> lk(mu);
+      return last;
+    }
+  } sub;
+  lcm::LCM lc(r.cfg.lcm_url);
+  lc.subscribe(r.cfg.prefix + "ARRAY", &ArraySub::on, &sub);
+  std::atomic<bool> done{false};
+  std::thread rx([&] {
+    while (!done) lc.handleTimeout(10);
+  });
+  pinarray::plan_t p0 = part(61, 0, terms(3), true);
+  r.send(p0);
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(61).size() >= 4 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));  // settled, array_state published
+  const pinarray::array_state_t early = sub.get();
+  ASSERT_EQ(early.n, 16);
+  pinarray::plan_t p1 = part(61, 3, terms(4, 3), false);
+  r.send(p1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(61).size() >= 8 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  const pinarray::array_state_t late = sub.get();
+  int differs = 0;
+  for (int i = 0; i < 16; ++i) {
+    EXPECT_EQ(early.target[i], early.predicted[i]) << "after part 0, cell " << i;
+    EXPECT_EQ(late.target[i], late.predicted[i]) << "after the last part, cell " << i;
+    if (early.predicted[i] != late.predicted[i]) ++differs;
+  }
+  EXPECT_GT(differs, 0) << "the appended terms changed the predicted shape";
+  // After a bus recovery the whole stream goes out again, appended frames included.
+  r.d->scheduler().restart_shape();
+  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(61).size() >= 16 && r.drained(); }, 3000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  const std::vector<SentFrame> v = r.of_plan(61);
+  ASSERT_EQ(v.size(), 16u);
+  for (size_t i = 0; i < 8; ++i) EXPECT_TRUE(testing_pa::same(v[i].f, v[i + 8].f)) << i;
+  const pinarray::array_state_t again = sub.get();
+  for (int i = 0; i < 16; ++i) EXPECT_EQ(again.target[i], late.predicted[i]) << "cell " << i;
+  done = true;
+  rx.join();
+}
