@@ -92,11 +92,10 @@ std::string load_config_file(const std::string& path, Config* cfg) {
     }
   }
   if (const toml::table* t = root["scheduler"].as_table()) {
-    if (!(err = unknown_keys(
-              *t,
-              {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit", "send_geometry",
-               "stream_timeout"},
-              "scheduler."))
+    if (!(err = unknown_keys(*t,
+                             {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit",
+                              "send_geometry", "stream_timeout"},
+                             "scheduler."))
              .empty()) {
       return path + ": " + err;
     }

@@ -219,13 +219,15 @@ void Daemon::handle_part(PlanResult& r) {
       "part of plan " + std::to_string(r.plan.id) + " at item " + std::to_string(r.first_item);
   std::string why;
   if (!stream_.open) {
-    why = what + ": no streamed plan is open (its last part came, it timed out, was replaced, "
-                 "cancelled, or its first part was never received)";
+    why = what +
+          ": no streamed plan is open (its last part came, it timed out, was replaced, "
+          "cancelled, or its first part was never received)";
   } else if (r.plan.id != stream_.plan_id) {
     why = what + ": the open stream is plan " + std::to_string(stream_.plan_id);
   } else if (r.first_item != stream_.items) {
-    why = what + ": expected item " + std::to_string(stream_.items) + " next (a part missing, "
-                 "repeated or out of order)";
+    why = what + ": expected item " + std::to_string(stream_.items) +
+          " next (a part missing, "
+          "repeated or out of order)";
   } else if (r.display != stream_.display || r.rows != stream_.rows || r.cols != stream_.cols ||
              r.addressing != stream_.addressing || r.t_msg_s != stream_.t_msg_s) {
     why = what + ": display, rows, cols, addressing or t_msg_s differ from its first part";

@@ -171,8 +171,7 @@ bool Scheduler::append(int64_t plan_id, const std::vector<pa_frame>& frames,
       for (size_t i = plan_.slots.size(); i < plan_.frames.size(); ++i)
         plan_.slots.push_back(static_cast<int32_t>(i));
       for (size_t i = 0; i < frames.size(); ++i)
-        plan_.slots.push_back(slot_base +
-                              (i < slots.size() ? slots[i] : static_cast<int32_t>(i)));
+        plan_.slots.push_back(slot_base + (i < slots.size() ? slots[i] : static_cast<int32_t>(i)));
     }
     plan_.frames.insert(plan_.frames.end(), frames.begin(), frames.end());
     plan_.open = more;

@@ -60,9 +60,9 @@ struct SchedulerCounters {
   int64_t plans_started = 0;
   int64_t plans_replaced = 0;  // a plan arrived while the previous one still had frames
   int64_t plans_completed = 0;
-  int64_t restarts = 0;         // shape re-sent from its start after the bus came back
-  int64_t late_starts = 0;      // plans whose start_ns had passed when their first frame could go
-  int64_t catch_up_frames = 0;  // frames sent T_msg / 2 apart to regain a shared timeline
+  int64_t restarts = 0;          // shape re-sent from its start after the bus came back
+  int64_t late_starts = 0;       // plans whose start_ns had passed when their first frame could go
+  int64_t catch_up_frames = 0;   // frames sent T_msg / 2 apart to regain a shared timeline
   int64_t stream_underruns = 0;  // an open plan ran dry and its next part came after the frame
                                  // could have gone (that frame then goes one T_msg later)
   int64_t current_plan_id = 0;

@@ -119,7 +119,7 @@ int main(int argc, char** argv) {
   pp::Shape shape;
   const int8_t display = display_arg == "latched" ? pinarray::plan_t::DISPLAY_LATCHED
                                                   : pinarray::plan_t::DISPLAY_PROGRESSIVE;
-  std::unique_ptr<lcm::LCM> stream_lcm;         // --send of a streamed method
+  std::unique_ptr<lcm::LCM> stream_lcm;        // --send of a streamed method
   std::unique_ptr<pp::PlanStreamer> streamer;  // its parts (closed if planning fails)
   try {
     int rows = 4, cols = 4;
@@ -167,8 +167,8 @@ int main(int argc, char** argv) {
       stream_lcm = std::make_unique<lcm::LCM>(lcm_url);
       if (!stream_lcm->good()) throw std::runtime_error("LCM not available");
       streamer = std::make_unique<pp::PlanStreamer>(
-          *stream_lcm, pp::kPlanChannel, plan_id, display, std::string("pinarray-plan ") + pp::method_name(methods[0]),
-          shape.rows, shape.cols);
+          *stream_lcm, pp::kPlanChannel, plan_id, display,
+          std::string("pinarray-plan ") + pp::method_name(methods[0]), shape.rows, shape.cols);
       plans.push_back(pp::plan_and_stream(shape, methods[0], o, *streamer));
     } else {
       for (pp::Method m : methods) plans.push_back(pp::plan(shape, m, o));

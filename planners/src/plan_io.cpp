@@ -18,8 +18,8 @@ static int64_t now_us() {
 }
 
 // Everything of a plan_t but its items (a whole plan's, or a stream's parts').
-static pinarray::plan_t header(int64_t plan_id, int8_t display, const std::string& source,
-                               int rows, int cols, bool wave) {
+static pinarray::plan_t header(int64_t plan_id, int8_t display, const std::string& source, int rows,
+                               int cols, bool wave) {
   pinarray::plan_t m;
   m.utime = now_us();
   m.version = pinarray::plan_t::VERSION;
@@ -52,8 +52,7 @@ static pinarray::plan_item_t to_item(const pa_msg& it) {
 
 pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const std::string& source) {
   if (!p.unsendable.empty()) throw std::invalid_argument(p.unsendable);
-  pinarray::plan_t m =
-      header(plan_id, display, source, p.rows, p.cols, p.method == Method::Wave);
+  pinarray::plan_t m = header(plan_id, display, source, p.rows, p.cols, p.method == Method::Wave);
   m.num_items = static_cast<int32_t>(p.items.size());
   for (const pa_msg& it : p.items) m.items.push_back(to_item(it));
   return m;
@@ -77,8 +76,7 @@ PlanStreamer::~PlanStreamer() {
 void PlanStreamer::frame(const pa_msg& m) {
   if (finished_) throw std::logic_error("PlanStreamer: frame after finish");
   pending_.items.push_back(to_item(m));
-  if (parts_ == 0 || std::chrono::steady_clock::now() - last_ >= kStreamPartInterval)
-    publish(true);
+  if (parts_ == 0 || std::chrono::steady_clock::now() - last_ >= kStreamPartInterval) publish(true);
 }
 
 void PlanStreamer::finish() {

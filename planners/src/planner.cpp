@@ -130,7 +130,8 @@ Plan plan(const Shape& shape, Method method, const Options& o) {
   if (!shape.f.allFinite()) throw std::invalid_argument("shape contains NaN or infinite heights");
   if (o.max_terms < 0) throw std::invalid_argument("terms must be >= 0");
   if (o.target_error < 0) throw std::invalid_argument("target error must be >= 0");
-  const detail::FrameHookScope hook(shape, streams_frames(method) ? o.on_frame : detail::FrameHook{});
+  const detail::FrameHookScope hook(shape,
+                                    streams_frames(method) ? o.on_frame : detail::FrameHook{});
   switch (method) {
     case Method::Sequential:
       return detail::plan_sequential(shape, o);

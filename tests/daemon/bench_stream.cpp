@@ -87,8 +87,9 @@ int main(int argc, char** argv) {
   std::string load;
   std::getline(std::ifstream("/proc/loadavg"), load);
   std::printf("load average at start: %s\n\n", load.c_str());
-  std::printf("| method | mode | request -> first frame on the bus (median) | plan published "
-              "(median) | parts | reps |\n|---|---|---|---|---|---|\n");
+  std::printf(
+      "| method | mode | request -> first frame on the bus (median) | plan published "
+      "(median) | parts | reps |\n|---|---|---|---|---|---|\n");
   int64_t id = 1000;
   for (const char* method : {"mp2d", "mp"}) {
     r.method = method;
@@ -109,8 +110,8 @@ int main(int argc, char** argv) {
         }
         const int64_t t1 = real_ns() / 1000;
         if (!wait_for(d, id, 3000)) {
-          std::fprintf(stderr, "plan %lld never reached the bus (%s)\n",
-                       static_cast<long long>(id), d.counters().last_reject_reason.c_str());
+          std::fprintf(stderr, "plan %lld never reached the bus (%s)\n", static_cast<long long>(id),
+                       d.counters().last_reject_reason.c_str());
           return 1;
         }
         first[mode].push_back(static_cast<double>(d.counters().last_plan_first_frame_utime - t0));

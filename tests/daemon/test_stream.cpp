@@ -108,9 +108,8 @@ pinarray::plan_t part(int64_t id, int first_item, std::vector<pinarray::plan_ite
 // The frames a whole plan of these items becomes (what the stream must add up to).
 std::vector<pa_frame> whole(std::vector<pinarray::plan_item_t> items, int8_t display,
                             bool clear_first) {
-  const PlanResult r =
-      validate_plan(testing_pa::plan(std::move(items), display, clear_first, 99),
-                    Layout::raster(4, 4));
+  const PlanResult r = validate_plan(testing_pa::plan(std::move(items), display, clear_first, 99),
+                                     Layout::raster(4, 4));
   EXPECT_TRUE(r.ok) << r.reason;
   return r.plan.frames;
 }
@@ -152,8 +151,7 @@ TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
   // No stream open: a continuation is rejected.
   r.send(part(20, 1, terms(1), true));
   EXPECT_EQ(r.d->counters().plans_rejected, 1);
-  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"),
-            std::string::npos)
+  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"), std::string::npos)
       << r.d->counters().last_reject_reason;
   EXPECT_EQ(r.d->scheduler().counters().current_plan_id, 0);
 
@@ -197,8 +195,7 @@ TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
   r.send(cont(21, 2, 1, false));
   EXPECT_EQ(r.d->counters().stream_parts, 1);
   r.send(cont(21, 3, 1, false));
-  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"),
-            std::string::npos);
+  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"), std::string::npos);
   EXPECT_EQ(r.d->counters().plans_rejected, 8);
   ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(21).size() >= 4 && r.drained(); }, 3000));
   std::this_thread::sleep_for(std::chrono::milliseconds(30));

@@ -16,11 +16,11 @@
 #include <thread>      // std::thread
 #include <vector>      // std::vector
 
-#include "daemon.hpp"                       // Daemon
-#include "pinarray/planners/plan_io.hpp"    // PlanService, from_lcm
-#include "pinarray/planners/planner.hpp"    // plan
-#include "pinarray/planners/shape.hpp"      // named_heights
-#include "pinarray/shape_request_t.hpp"     // pinarray::shape_request_t
+#include "daemon.hpp"                     // Daemon
+#include "pinarray/planners/plan_io.hpp"  // PlanService, from_lcm
+#include "pinarray/planners/planner.hpp"  // plan
+#include "pinarray/planners/shape.hpp"    // named_heights
+#include "pinarray/shape_request_t.hpp"   // pinarray::shape_request_t
 
 using namespace pinarrayd;
 namespace pp = pinarray::planners;
@@ -52,8 +52,8 @@ bool wait_for(const std::function<bool()>& ok, int ms) {
 void stream_and_check(const char* method, int port_offset, int64_t id) {
   Config cfg;
   cfg.bus = "sim";
-  cfg.lcm_url = "udpm://239.255.76.67:" +
-                std::to_string(23000 + (getpid() + port_offset) % 30000) + "?ttl=0";
+  cfg.lcm_url =
+      "udpm://239.255.76.67:" + std::to_string(23000 + (getpid() + port_offset) % 30000) + "?ttl=0";
   cfg.realtime = false;
   cfg.t_msg_s = 0.0005;
   cfg.bitrate = 1000000;
@@ -145,8 +145,8 @@ void stream_and_check(const char* method, int port_offset, int64_t id) {
   // part (published once the last frame was chosen, tens of ms later at 64x64).
   EXPECT_GE(dc.last_plan_first_frame_utime, first_part_utime);
   EXPECT_LT(dc.last_plan_first_frame_utime, last_part_utime)
-      << "first frame " << dc.last_plan_first_frame_utime << " us, last part "
-      << last_part_utime << " us";
+      << "first frame " << dc.last_plan_first_frame_utime << " us, last part " << last_part_utime
+      << " us";
   EXPECT_EQ(d.scheduler().counters().plan_frames_sent, n + 1);  // CLEAR + the items
 
   // Bit for bit: every module's target is the planner's prediction (level + accumulator,
@@ -164,11 +164,12 @@ void stream_and_check(const char* method, int port_offset, int64_t id) {
   }
   EXPECT_EQ(checked, kModules);
   EXPECT_GT(distinct.size(), 20u);
-  std::printf("%s: %d frames in %d parts; first frame %.2f ms after part 0, last part %.2f ms "
-              "after part 0\n",
-              method, n, svc.last_parts(),
-              static_cast<double>(dc.last_plan_first_frame_utime - first_part_utime) / 1e3,
-              static_cast<double>(last_part_utime - first_part_utime) / 1e3);
+  std::printf(
+      "%s: %d frames in %d parts; first frame %.2f ms after part 0, last part %.2f ms "
+      "after part 0\n",
+      method, n, svc.last_parts(),
+      static_cast<double>(dc.last_plan_first_frame_utime - first_part_utime) / 1e3,
+      static_cast<double>(last_part_utime - first_part_utime) / 1e3);
 }
 
 }  // namespace

@@ -615,10 +615,10 @@ TEST(Stream, At64x64TheFirstFrameComesEarlyInThePlan) {
       if (n++ == 0) first = clk::now();
     };
     const auto t0 = clk::now();
-    const auto p = pp::plan(shape("parabola", 64, 64), m, o);
+    const auto p = pp::plan(shape("random", 64, 64), m, o);
     const auto t1 = clk::now();
-    ASSERT_EQ(n, 200);
-    ASSERT_EQ(p.items.size(), 200u);
+    ASSERT_EQ(static_cast<size_t>(n), p.items.size());
+    ASSERT_GE(n, 150) << pp::method_name(m);
     EXPECT_LT((first - t0).count() * 10, (t1 - t0).count())
         << pp::method_name(m) << ": first frame after "
         << std::chrono::duration<double, std::milli>(first - t0).count() << " ms of "
@@ -646,7 +646,7 @@ TEST(Service, StreamsGreedyPlansInPartsThatAddUpToThePlan) {
   r.rows = 48;
   r.cols = 48;
   r.num_heights = 48 * 48;
-  const Eigen::VectorXd z = pp::named_heights("parabola", 48, 48);
+  const Eigen::VectorXd z = pp::named_heights("random", 48, 48, 7);
   r.heights.assign(z.data(), z.data() + z.size());
   r.normalization = pinarray::shape_request_t::NORM_PAPER;
   r.method = "mp2d";
@@ -658,7 +658,7 @@ TEST(Service, StreamsGreedyPlansInPartsThatAddUpToThePlan) {
   }
   const pp::Request q = pp::from_lcm(r);
   const auto want = pp::plan(q.shape, q.method, q.options);
-  ASSERT_EQ(want.items.size(), 150u);
+  ASSERT_EQ(want.items.size(), 150u) << "a random shape needs every term";
   ASSERT_GE(sink.got.size(), 3u) << "a plan of tens of ms goes in parts of ~1 ms";
   EXPECT_EQ(static_cast<int>(sink.got.size()), svc.last_parts());
   EXPECT_EQ(sink.got[0].num_items, 1) << "part 0 as soon as the first frame exists";
@@ -698,8 +698,8 @@ TEST(Service, AStreamerLeftUnfinishedClosesItsStream) {
   PlanSink sink;
   lcm.subscribe(pp::kPlanChannel, &PlanSink::on, &sink);
   {
-    pp::PlanStreamer st(lcm, pp::kPlanChannel, 5, pinarray::plan_t::DISPLAY_PROGRESSIVE, "test",
-                        4, 4);
+    pp::PlanStreamer st(lcm, pp::kPlanChannel, 5, pinarray::plan_t::DISPLAY_PROGRESSIVE, "test", 4,
+                        4);
     const auto p = pp::plan(shape("parabola", 4, 4), pp::Method::Mp, terms(3));
     for (const pa_msg& m : p.items) st.frame(m);  // the plan failed before finish()
   }

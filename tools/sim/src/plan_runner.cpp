@@ -35,8 +35,7 @@ PlanSchedule schedule_plan(SimArray& a, const pinarray::plan_t& p, int64_t t0_ns
   if (p.first_item != 0 || p.more) {
     // Streamed parts are appended by pinarrayd as they come; the simulator schedules a whole
     // plan up front.
-    throw std::invalid_argument("a streamed plan part (first_item " +
-                                std::to_string(p.first_item) +
+    throw std::invalid_argument("a streamed plan part (first_item " + std::to_string(p.first_item) +
                                 (p.more ? ", more" : "") + "): the simulator takes whole plans");
   }
   if (p.num_items != static_cast<int32_t>(p.items.size())) {

@@ -4,7 +4,7 @@
 #include <cstdint>     // int32_t
 #include <functional>  // std::function
 #include <string>      // std::string
-#include <vector>   // std::vector
+#include <vector>      // std::vector
 
 #include <Eigen/Core>  // Eigen::VectorXd
 
