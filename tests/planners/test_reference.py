@@ -252,3 +252,47 @@ def test_send_publishes_the_plan_over_lcm_and_bad_input_publishes_nothing():
     p = got[0]
     assert p.num_items == 7 and p.rows == 4 and p.cols == 4 and p.clear_first
     assert all(it.kind == got[0].items[0].kind for it in p.items)
+    assert not p.more and p.first_item == 0  # dct1d plans go whole
+
+
+def test_send_streams_a_greedy_plan_in_parts_that_add_up_to_the_report():
+    import threading  # the subscriber loop
+
+    import lcm  # real LCM over UDP multicast (ttl=0)
+    from pinarray import plan_t
+
+    lc = lcm.LCM(_lcm_url())
+    got = []
+    lc.subscribe("PINARRAY_PLAN", lambda ch, data: got.append(plan_t.decode(data)))
+    stop = threading.Event()
+
+    def loop():
+        while not stop.is_set():
+            lc.handle_timeout(50)
+
+    th = threading.Thread(target=loop)
+    th.start()
+    try:
+        env = dict(os.environ, LCM_DEFAULT_URL=_lcm_url())
+        ok = subprocess.run([PLAN, "--shape", "random", "--size", "48x48", "--method", "mp2d", "--terms", "120",
+                             "--send", "--plan-id", "88", "--report", "json"], env=env, capture_output=True,
+                            text=True)
+        assert ok.returncode == 0, ok.stderr
+        assert "streamed plan 88" in ok.stderr
+        t0 = time.time()
+        while not (got and not got[-1].more) and time.time() - t0 < 3:
+            time.sleep(0.05)
+        time.sleep(0.2)
+    finally:
+        stop.set()
+        th.join()
+    parts = [p for p in got if p.plan_id == 88]
+    assert len(parts) >= 2 and parts[0].first_item == 0 and parts[0].num_items == 1
+    assert [p.more for p in parts] == [True] * (len(parts) - 1) + [False]
+    first = 0
+    for p in parts:
+        assert p.first_item == first and p.num_items == len(p.items)
+        first += p.num_items
+    # The frames sent are the plan the report describes.
+    rep = json.loads(ok.stdout)
+    assert first == len(rep["methods"]["mp2d"]["terms"]) == 120
