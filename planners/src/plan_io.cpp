@@ -93,7 +93,7 @@ void PlanStreamer::publish(bool more) {
     std::fprintf(stderr, "pinarray-plan: LCM publish of plan %lld part %d failed\n",
                  static_cast<long long>(pending_.plan_id), parts_);
   last_ = std::chrono::steady_clock::now();
-  last_utime_ = now_us();
+  last_utime_ = pending_.utime;  // before the publish: the daemon may send before it returns
   if (parts_ == 0) first_utime_ = last_utime_;
   ++parts_;
   first_ += pending_.num_items;
@@ -173,6 +173,7 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
       PlanStreamer st(lcm_, plan_channel_, q.id, q.display, source, q.shape.rows, q.shape.cols);
       plan_and_stream(q.shape, q.method, q.options, st);
       last_parts_ = st.parts();
+      last_first_utime_ = st.first_publish_utime();
       ++handled_;
       return true;
     }
@@ -185,6 +186,7 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
                  static_cast<long long>(r.request_id), e.what());
     return false;
   }
+  last_first_utime_ = now_us();  // before the publish, as a stream's
   lcm_.publish(plan_channel_, &out);
   last_parts_ = 1;
   ++handled_;

@@ -45,14 +45,17 @@ bool wait_for(Daemon& d, int64_t id, int ms) {
 int main(int argc, char** argv) {
   CLI::App app{"request -> first frame on the bus: whole vs streamed plans (64x64)"};
   int reps = 15, terms = 200;
+  bool realtime = false;
   app.add_option("--reps", reps, "repetitions per method and mode");
   app.add_option("--terms", terms, "terms per plan");
+  app.add_flag("--realtime", realtime,
+               "SCHED_FIFO for the daemon's sending thread (as pinarrayd runs), when permitted");
   CLI11_PARSE(app, argc, argv);
 
   Config cfg;
   cfg.bus = "sim";
   cfg.lcm_url = "udpm://239.255.76.67:" + std::to_string(24000 + getpid() % 30000) + "?ttl=0";
-  cfg.realtime = false;
+  cfg.realtime = realtime;
   cfg.t_msg_s = 0.0002;  // the shortest period: a plan drains quickly between repetitions
   cfg.bitrate = 1000000;
   cfg.sim_tau_s = 0.005;
@@ -87,13 +90,14 @@ int main(int argc, char** argv) {
   std::string load;
   std::getline(std::ifstream("/proc/loadavg"), load);
   std::printf("load average at start: %s\n\n", load.c_str());
+  std::printf("medians of %d repetitions, whole and streamed interleaved\n\n", reps);
   std::printf(
-      "| method | mode | request -> first frame on the bus (median) | plan published "
-      "(median) | parts | reps |\n|---|---|---|---|---|---|\n");
+      "| method | mode | request -> first plan_t published | request -> first frame on "
+      "the bus | request -> plan done | parts |\n|---|---|---|---|---|---|\n");
   int64_t id = 1000;
   for (const char* method : {"mp2d", "mp"}) {
     r.method = method;
-    std::vector<double> first[2], done[2];
+    std::vector<double> first[2], done[2], pub[2];
     int parts[2] = {0, 0};
     for (int k = 0; k < reps; ++k) {
       for (int mode = 0; mode < 2; ++mode) {  // 0 whole, 1 streamed, interleaved
@@ -116,19 +120,24 @@ int main(int argc, char** argv) {
         }
         first[mode].push_back(static_cast<double>(d.counters().last_plan_first_frame_utime - t0));
         done[mode].push_back(static_cast<double>(t1 - t0));
+        pub[mode].push_back(static_cast<double>(svc.last_first_publish_utime() - t0));
         parts[mode] = svc.last_parts();
       }
     }
     for (int mode = 0; mode < 2; ++mode) {
-      std::printf("| %s | %s | %.0f us | %.1f ms | %d | %d |\n", method,
-                  mode ? "streamed" : "whole", median(first[mode]), median(done[mode]) / 1000.0,
-                  parts[mode], reps);
+      std::printf("| %s | %s | %.2f ms | %.2f ms | %.1f ms | %d |\n", method,
+                  mode ? "streamed" : "whole", median(pub[mode]) / 1000.0,
+                  median(first[mode]) / 1000.0, median(done[mode]) / 1000.0, parts[mode]);
     }
-    std::printf("| %s | whole / streamed | %.0fx | | | |\n", method,
+    std::printf("| %s | whole / streamed | | %.0fx | | |\n", method,
                 median(first[0]) / std::max(1.0, median(first[1])));
   }
   std::getline(std::ifstream("/proc/loadavg"), load);
   std::printf("\nload average at end: %s\n", load.c_str());
+  std::printf("daemon sending thread: %s\n",
+              realtime ? (d.scheduler().counters().realtime ? "SCHED_FIFO" : "SCHED_FIFO refused")
+                       : "SCHED_OTHER");
+
   stop = true;
   loop.join();
   return 0;

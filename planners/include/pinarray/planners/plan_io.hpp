@@ -86,6 +86,8 @@ class PlanService {
   long rejected() const { return rejected_; }
   const std::string& last_error() const { return last_error_; }
   int last_parts() const { return last_parts_; }  // plan_t messages of the last plan published
+  // Wall clock (us) when the last plan's first (or only) plan_t was published.
+  int64_t last_first_publish_utime() const { return last_first_utime_; }
   // false: every plan goes whole, as before streaming (benchmarks compare the two).
   void set_streaming(bool on) { streaming_ = on; }
   // Plan one request and publish it; returns false (and publishes nothing) for a bad request.
@@ -101,6 +103,7 @@ class PlanService {
   lcm::Subscription* sub_ = nullptr;
   long handled_ = 0, rejected_ = 0;
   int last_parts_ = 0;
+  int64_t last_first_utime_ = 0;
   bool streaming_ = true;
   std::string last_error_;
 };
