@@ -1,20 +1,51 @@
 // The displayed shape from the modules' own term evaluation, module by module.
 #include "pinarray/planners/predict.hpp"
 
+#include <cstddef>    // std::ptrdiff_t
+#include <memory>     // std::shared_ptr, std::make_shared
+#include <mutex>      // std::mutex, std::lock_guard
 #include <stdexcept>  // std::invalid_argument
+#include <utility>    // std::pair, std::make_pair
 
 namespace pinarray::planners {
+
+namespace {
+
+// Every module's pa_geom for a rows x cols array. The same for every plan of that size, and its
+// 4,096 pa_geom_init calls at 64x64 were about half of a greedy plan's time to its first frame
+// (~0.5 ms), so each size is made once and shared read-only; the last few sizes are kept.
+std::shared_ptr<const std::vector<pa_geom>> geometry(int rows, int cols) {
+  using Geom = std::shared_ptr<const std::vector<pa_geom>>;
+  static std::mutex mu;
+  static std::vector<std::pair<std::pair<int, int>, Geom>> cache;  // most recent last
+  constexpr size_t kSizesKept = 8;
+  std::lock_guard<std::mutex> lk(mu);
+  for (size_t i = 0; i < cache.size(); ++i) {
+    if (cache[i].first == std::make_pair(rows, cols)) {
+      Geom g = cache[i].second;
+      cache.erase(cache.begin() + static_cast<std::ptrdiff_t>(i));
+      cache.emplace_back(std::make_pair(rows, cols), g);
+      return g;
+    }
+  }
+  auto v = std::make_shared<std::vector<pa_geom>>(static_cast<size_t>(rows * cols));
+  for (int y = 0; y < rows; ++y)
+    for (int x = 0; x < cols; ++x)
+      pa_geom_init(&(*v)[static_cast<size_t>(y * cols + x)], static_cast<uint8_t>(x),
+                   static_cast<uint8_t>(y), static_cast<uint16_t>(cols),
+                   static_cast<uint16_t>(rows));
+  if (cache.size() >= kSizesKept) cache.erase(cache.begin());
+  cache.emplace_back(std::make_pair(rows, cols), v);
+  return v;
+}
+
+}  // namespace
 
 Predictor::Predictor(int rows, int cols) : rows_(rows), cols_(cols) {
   if (rows < 1 || cols < 1 || rows > 256 || cols > 256)
     throw std::invalid_argument("array size must be 1..256 x 1..256");
-  geom_.resize(static_cast<size_t>(rows * cols));
+  geom_ = geometry(rows, cols);
   acc_.assign(static_cast<size_t>(rows * cols), 0);
-  for (int y = 0; y < rows; ++y)
-    for (int x = 0; x < cols; ++x)
-      pa_geom_init(&geom_[static_cast<size_t>(y * cols + x)], static_cast<uint8_t>(x),
-                   static_cast<uint8_t>(y), static_cast<uint16_t>(cols),
-                   static_cast<uint16_t>(rows));
 }
 
 void Predictor::apply(const pa_msg& m) {
@@ -32,7 +63,7 @@ void Predictor::apply(const pa_msg& m) {
   for (int n = 0; n < size(); ++n) {
     auto& a = acc_[static_cast<size_t>(n)];
     if (m.replace) a = 0;
-    a += pa_eval(&geom_[static_cast<size_t>(n)], &m);
+    a += pa_eval(&(*geom_)[static_cast<size_t>(n)], &m);
   }
 }
 
@@ -41,7 +72,7 @@ void Predictor::eval_range(const pa_msg& m, int n0, int len, std::vector<int32_t
   out.resize(static_cast<size_t>(len));
   int n = ((n0 % N) + N) % N;
   for (int i = 0; i < len; ++i) {
-    out[static_cast<size_t>(i)] = pa_eval(&geom_[static_cast<size_t>(n)], &m);
+    out[static_cast<size_t>(i)] = pa_eval(&(*geom_)[static_cast<size_t>(n)], &m);
     if (++n == N) n = 0;
   }
 }
@@ -64,7 +95,8 @@ void Predictor::eval_rect(const pa_msg& m, int x0, int y0, int w, int h,
     for (int i = 0; i < w; ++i) {
       const int x = x0 + i;
       if (x < 0 || x >= cols_) continue;
-      out[static_cast<size_t>(j * w + i)] = pa_eval(&geom_[static_cast<size_t>(y * cols_ + x)], &m);
+      out[static_cast<size_t>(j * w + i)] =
+          pa_eval(&(*geom_)[static_cast<size_t>(y * cols_ + x)], &m);
     }
   }
 }

@@ -16,7 +16,9 @@
 #include <vector>     // std::vector
 
 #include "daemon.hpp"                     // Daemon
+#include "pinarray/planners/mp.hpp"       // set_mp_threads, mp_threads
 #include "pinarray/planners/plan_io.hpp"  // PlanService
+#include "pinarray/planners/planner.hpp"  // plan, Options
 #include "pinarray/planners/shape.hpp"    // named_heights
 #include "pinarray/shape_request_t.hpp"   // pinarray::shape_request_t
 
@@ -131,6 +133,39 @@ int main(int argc, char** argv) {
     }
     std::printf("| %s | whole / streamed | | %.0fx | | |\n", method,
                 median(first[0]) / std::max(1.0, median(first[1])));
+  }
+  // Where the first frame's time goes in the planner alone (no LCM, no daemon): plan() with
+  // Options::on_frame, from the call to the first frame, warm (the size's tables built).
+  std::printf("\nplanner alone, plan() -> first frame (median of %d):\n\n", reps);
+  std::printf(
+      "| method | pursuit, %d threads | no pursuit | pursuit, 1 thread |\n|---|---|---|---|\n",
+      pp::mp_threads());
+  const pp::Shape shape = pp::normalize(z, 64, 64, pp::Normalization::Paper, "parabola");
+  const int threads = pp::mp_threads();
+  for (pp::Method m : {pp::Method::Mp2d, pp::Method::Mp}) {
+    double col[3];
+    for (int variant = 0; variant < 3; ++variant) {
+      pp::set_mp_threads(variant == 2 ? 1 : threads);
+      pp::Options o;
+      o.max_terms = terms;
+      o.pursuit = variant != 1;
+      std::vector<double> t;
+      for (int k = 0; k < reps; ++k) {
+        const auto t0 = std::chrono::steady_clock::now();
+        std::chrono::steady_clock::time_point first{};
+        bool seen = false;
+        o.on_frame = [&](const pa_msg&) {
+          if (!seen) first = std::chrono::steady_clock::now();
+          seen = true;
+        };
+        (void)pp::plan(shape, m, o);
+        t.push_back(std::chrono::duration<double, std::micro>(first - t0).count());
+      }
+      col[variant] = median(t);
+    }
+    pp::set_mp_threads(threads);
+    std::printf("| %s | %.0f us | %.0f us | %.0f us |\n", pp::method_name(m), col[0], col[1],
+                col[2]);
   }
   std::getline(std::ifstream("/proc/loadavg"), load);
   std::printf("\nload average at end: %s\n", load.c_str());

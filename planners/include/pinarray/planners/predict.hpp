@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>  // int32_t
+#include <memory>   // std::shared_ptr
 #include <vector>   // std::vector
 
 #include <Eigen/Core>  // Eigen::VectorXd
@@ -19,7 +20,7 @@ class Predictor {
   int rows() const { return rows_; }
   int cols() const { return cols_; }
   int size() const { return rows_ * cols_; }
-  const pa_geom& geom(int n) const { return geom_[static_cast<size_t>(n)]; }
+  const pa_geom& geom(int n) const { return (*geom_)[static_cast<size_t>(n)]; }
   const std::vector<int32_t>& acc() const { return acc_; }
   // Apply one frame (term: replace then add; SETPOINT: set). Other kinds change nothing.
   void apply(const pa_msg& m);
@@ -39,7 +40,7 @@ class Predictor {
 
  private:
   int rows_, cols_;
-  std::vector<pa_geom> geom_;
+  std::shared_ptr<const std::vector<pa_geom>> geom_;  // shared by every Predictor of the size
   std::vector<int32_t> acc_;
 };
 
