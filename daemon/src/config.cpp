@@ -219,7 +219,7 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   CLI::App app{"pinarrayd: owns the CAN bus of a pin array; sends planned frames every T_msg"};
   std::string config_path;
   std::optional<std::string> bus, iface, url, prefix, mode;
-  std::optional<double> t_msg, status_hz, array_hz;
+  std::optional<double> t_msg, status_hz, array_hz, stream_timeout;
   std::optional<int64_t> bitrate;
   std::optional<int> rows, cols, first_module, module_count;
   std::optional<std::string> plan_channel, command_channel;
@@ -231,6 +231,9 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   app.add_option("--bitrate", bitrate, "bus bitrate in bit/s (frame durations on the sim bus)");
   app.add_option("--t-msg", t_msg, "frame period in seconds (0.0002..0.1, default 0.005)");
   app.add_option("--mode", mode, "periodic | bus-limited");
+  app.add_option("--stream-timeout", stream_timeout,
+                 "seconds to wait for a streamed plan's next part before closing it "
+                 "(0.001..60, default 0.5)");
   app.add_option("--rows", rows, "array rows (raster layout)");
   app.add_option("--cols", cols, "array columns (raster layout)");
   app.add_option("--first-module", first_module,
@@ -268,6 +271,7 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   if (bitrate) cfg->bitrate = *bitrate;
   if (t_msg) cfg->t_msg_s = *t_msg;
   if (mode) cfg->mode = *mode;
+  if (stream_timeout) cfg->stream_timeout_s = *stream_timeout;
   if (url) cfg->lcm_url = *url;
   if (prefix) cfg->prefix = *prefix;
   if (status_hz) cfg->status_hz = *status_hz;

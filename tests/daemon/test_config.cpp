@@ -141,3 +141,17 @@ TEST(Config, OneBusOfABiggerArray) {
       parse({"--rows", "64", "--cols", "64", "--first-module", "4090", "--module-count", "10"}, &g),
       2);
 }
+
+TEST(Config, StreamTimeout) {
+  Config c;
+  EXPECT_DOUBLE_EQ(c.stream_timeout_s, 0.5);
+  ASSERT_EQ(load_config_file(write("[scheduler]\nstream_timeout = 0.25\n"), &c), "");
+  EXPECT_DOUBLE_EQ(c.stream_timeout_s, 0.25);
+  EXPECT_EQ(finish_config(&c), "");
+  Config bad;
+  bad.stream_timeout_s = 0;
+  EXPECT_NE(finish_config(&bad).find("stream_timeout"), std::string::npos);
+  Config cli;
+  EXPECT_EQ(parse({"--stream-timeout", "2"}, &cli), -1);
+  EXPECT_DOUBLE_EQ(cli.stream_timeout_s, 2.0);
+}
