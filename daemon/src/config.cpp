@@ -92,9 +92,10 @@ std::string load_config_file(const std::string& path, Config* cfg) {
     }
   }
   if (const toml::table* t = root["scheduler"].as_table()) {
-    if (!(err = unknown_keys(
-              *t, {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit", "send_geometry"},
-              "scheduler."))
+    if (!(err = unknown_keys(*t,
+                             {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit",
+                              "send_geometry", "stream_timeout"},
+                             "scheduler."))
              .empty()) {
       return path + ": " + err;
     }
@@ -103,7 +104,8 @@ std::string load_config_file(const std::string& path, Config* cfg) {
         !get(*t, "realtime", &cfg->realtime, &err, "scheduler.") ||
         !get(*t, "rt_priority", &cfg->rt_priority, &err, "scheduler.") ||
         !get(*t, "hold_on_exit", &cfg->hold_on_exit, &err, "scheduler.") ||
-        !get(*t, "send_geometry", &cfg->send_geometry, &err, "scheduler.")) {
+        !get(*t, "send_geometry", &cfg->send_geometry, &err, "scheduler.") ||
+        !get(*t, "stream_timeout", &cfg->stream_timeout_s, &err, "scheduler.")) {
       return path + ": " + err;
     }
   }
@@ -192,6 +194,9 @@ std::string finish_config(Config* cfg) {
   }
   if (cfg->mode != "periodic" && cfg->mode != "bus-limited")
     return "mode must be periodic or bus-limited";
+  if (!std::isfinite(cfg->stream_timeout_s) || cfg->stream_timeout_s < 0.001 ||
+      cfg->stream_timeout_s > 60.0)
+    return "stream_timeout must be 0.001..60 s";
   if (cfg->rt_priority < 1 || cfg->rt_priority > 99) return "rt_priority must be 1..99";
   if (!std::isfinite(cfg->level) || cfg->level < 0 || cfg->level > 65535.0 / 65536.0)
     return "level must be 0..1 stroke";
@@ -214,7 +219,7 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   CLI::App app{"pinarrayd: owns the CAN bus of a pin array; sends planned frames every T_msg"};
   std::string config_path;
   std::optional<std::string> bus, iface, url, prefix, mode;
-  std::optional<double> t_msg, status_hz, array_hz;
+  std::optional<double> t_msg, status_hz, array_hz, stream_timeout;
   std::optional<int64_t> bitrate;
   std::optional<int> rows, cols, first_module, module_count;
   std::optional<std::string> plan_channel, command_channel;
@@ -226,6 +231,9 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   app.add_option("--bitrate", bitrate, "bus bitrate in bit/s (frame durations on the sim bus)");
   app.add_option("--t-msg", t_msg, "frame period in seconds (0.0002..0.1, default 0.005)");
   app.add_option("--mode", mode, "periodic | bus-limited");
+  app.add_option("--stream-timeout", stream_timeout,
+                 "seconds to wait for a streamed plan's next part before closing it "
+                 "(0.001..60, default 0.5)");
   app.add_option("--rows", rows, "array rows (raster layout)");
   app.add_option("--cols", cols, "array columns (raster layout)");
   app.add_option("--first-module", first_module,
@@ -263,6 +271,7 @@ int parse_command_line(int argc, char** argv, Config* cfg) {
   if (bitrate) cfg->bitrate = *bitrate;
   if (t_msg) cfg->t_msg_s = *t_msg;
   if (mode) cfg->mode = *mode;
+  if (stream_timeout) cfg->stream_timeout_s = *stream_timeout;
   if (url) cfg->lcm_url = *url;
   if (prefix) cfg->prefix = *prefix;
   if (status_hz) cfg->status_hz = *status_hz;

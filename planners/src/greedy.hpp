@@ -101,7 +101,7 @@ void greedy_plan(const Shape& s, const Options& o, Plan& p) {
   // rounding of the earlier ones.
   auto quantized_run = [&] {
     std::vector<double> d;
-    QuantRun q(s, p);
+    QuantRun q(s, p, o);  // with Options::on_frame: the frames stream out as they are made
     Engine e(s);
     ErrorTrack eq(s.f);
     std::vector<int32_t> c;

@@ -82,6 +82,10 @@ void align_curves(Plan& p) {
 }
 }  // namespace detail
 
+bool streams_frames(Method m) {
+  return m == Method::Mp || m == Method::Mp2d || m == Method::Rbf;
+}
+
 Plan plan(const Shape& shape, Method method, const Options& o) {
   if (shape.rows < 1 || shape.cols < 1 || shape.f.size() != shape.size())
     throw std::invalid_argument("shape size does not match rows x cols");
