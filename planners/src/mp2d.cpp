@@ -522,18 +522,35 @@ PA_MP2D_HOT void y_any(const BlockLayout& b, int iy, int c0, int c1, const doubl
   }
 }
 
-// max(-1, e[0..n)), four lanes at a time (a running scalar maximum is one long dependency chain).
-PA_MP2D_HOT double row_max(const double* __restrict e, int n) {
-  v4d m4 = {-1, -1, -1, -1};
+// The first index of the maximum of e[0..n) (n >= 1) and that maximum, four lanes at a time: each
+// lane keeps its first index of its largest value, then the largest of the lanes with the lowest
+// index among equal ones (a running scalar maximum is one long dependency chain, and a scan for
+// the maximum's first index after it walked half the row again).
+struct ArgMax {
+  double e;
+  int i;
+};
+PA_MP2D_HOT ArgMax row_argmax(const double* __restrict e, int n) {
+  typedef long long v4l __attribute__((vector_size(32)));
+  v4d m4 = {-1, -1, -1, -1}, i4 = {0, 1, 2, 3}, b4 = i4;
   int i = 0;
   for (; i + 4 <= n; i += 4) {
     const v4d v = ld4(e + i);
-    m4 = v > m4 ? v : m4;
+    const v4l gt = v > m4;
+    m4 = gt ? v : m4;
+    b4 = gt ? i4 : b4;
+    i4 += 4.0;
   }
-  double m = -1;
-  for (int l = 0; l < 4; ++l) m = m4[l] > m ? m4[l] : m;
-  for (; i < n; ++i) m = e[i] > m ? e[i] : m;
-  return m;
+  ArgMax r{-1, 0};
+  for (int l = 0; l < 4; ++l)
+    if (m4[l] > r.e || (m4[l] == r.e && static_cast<int>(b4[l]) < r.i)) {
+      r.e = m4[l];
+      r.i = static_cast<int>(b4[l]);
+    }
+  for (; i < n; ++i)
+    if (e[i] > r.e) r = {e[i], i};
+  if (r.i >= n) r.i = n - 1;  // every value below -1 (never: energies are >= 0)
+  return r;
 }
 
 // Per window t: the larger of its best so far and kx bin jx's best (y bin jbest[t]), with its
@@ -718,13 +735,11 @@ struct Mp2D::Impl {
       }
     }
     for (int iy = ya; iy < yb; ++iy) {
-      // The row's maximum (a vectorized reduction), then its first window.
+      // The row's maximum and its first window.
       const double* e = s.bestE.data() + static_cast<size_t>(iy) * static_cast<size_t>(npx);
-      const double m = row_max(e, npx);
-      int ix = 0;
-      while (ix + 1 < npx && e[ix] != m) ++ix;
-      s.rowE[static_cast<size_t>(iy)] = m;
-      s.rowI[static_cast<size_t>(iy)] = iy * npx + ix;
+      const ArgMax m = row_argmax(e, npx);
+      s.rowE[static_cast<size_t>(iy)] = m.e;
+      s.rowI[static_cast<size_t>(iy)] = iy * npx + m.i;
     }
     s.maxE = -1;
     for (int iy = 0; iy < ay.npos; ++iy)
