@@ -106,12 +106,16 @@ void greedy_plan(const Shape& s, const Options& o, Plan& p) {
     ErrorTrack eq(s.f);
     std::vector<int32_t> c;
     for (int k = 0; k < budget && !q.done(o); ++k) {
-      auto m = e.match();
-      if (o.pursuit) m = e.refine(m);
+      const auto m0 = e.match();
+      const auto m = o.pursuit ? e.refine(m0) : m0;
       if (Engine::energy(m) <= 0) break;
       pa_msg msg;
       Support sp;
-      if (!e.quantize(m, q, msg, sp, c)) break;
+      // The pursuit can move a frequency between two of the frame's steps, where its rounding
+      // fits nothing (a plane's slow cosine rounds to a constant): then the matching step's
+      // atom, which is on the dictionary's grid and so on the frame's. Only if neither can be
+      // sent is the plan done.
+      if (!e.quantize(m, q, msg, sp, c) && !(o.pursuit && e.quantize(m0, q, msg, sp, c))) break;
       d.resize(sp.size());
       sp.each([&](size_t i, int n) {
         d[i] = c[i] / double(PA_HU_PER_STROKE);

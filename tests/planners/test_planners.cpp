@@ -142,6 +142,25 @@ TEST(Quantized, FullPlansReachTheFixedPointFloor) {
   }
 }
 
+// The pursuit can move a slow cosine's frequency between two of the frame's steps, where it
+// rounds to a constant that fits nothing; the quantized run must then send the matching step's
+// atom and go on. Before, mp's and mp2d's plans of a plane at 36x36 .. 64x64 had no frame at all,
+// and mp2d's 48x48 parabola stopped after 7 at 7 % error.
+TEST(Quantized, GreedyPlansGoOnWhereThePursuitLeavesTheFramesGrid) {
+  for (int side : {36, 48, 52}) {
+    for (const std::string name : {"plane", "parabola"}) {
+      for (auto m : {pp::Method::Mp, pp::Method::Mp2d}) {
+        pp::Options o;
+        o.max_terms = 40;
+        const auto p = pp::plan(shape(name, side, side), m, o);
+        EXPECT_EQ(40u, p.items.size()) << side << " " << name << " " << pp::method_name(m);
+        EXPECT_LT(p.errors_quantized.back(), 0.1)
+            << side << " " << name << " " << pp::method_name(m);
+      }
+    }
+  }
+}
+
 // --- Float models of the atoms against the modules' evaluation -------------------------------
 
 TEST(Models, FloatAtomsMatchPaEvalWithinAFewHu) {
