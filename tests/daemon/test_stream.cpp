@@ -1,15 +1,18 @@
 // Streamed plans (plan_t.first_item, more) in the daemon on its simulated bus: parts append in
 // order, bad parts are rejected and change nothing, latched streams latch once, a stalled
-// stream is closed after the timeout, underruns are counted (no burst after one), and the
-// prediction and the restart after a bus recovery cover the appended frames.
+// stream is closed after the timeout, underruns are counted (no burst after one), the
+// prediction and the restart after a bus recovery cover the appended frames, and random part
+// sequences neither crash the daemon nor make it send a frame it could not encode.
 #include <gtest/gtest.h>  // TEST, EXPECT_*, ASSERT_*
 #include <unistd.h>       // getpid
 
 #include <atomic>      // std::atomic
+#include <cstdio>      // std::printf
 #include <chrono>      // std::chrono::milliseconds
 #include <functional>  // std::function
 #include <memory>      // std::unique_ptr
 #include <mutex>       // std::mutex
+#include <random>      // std::mt19937_64
 #include <string>      // std::string
 #include <thread>      // std::thread
 #include <vector>      // std::vector
@@ -344,4 +347,84 @@ TEST(Stream, PredictionAndRestartCoverTheAppendedParts) {
   for (int i = 0; i < 16; ++i) EXPECT_EQ(again.target[i], late.predicted[i]) << "cell " << i;
   done = true;
   rx.join();
+}
+
+// Random part sequences (a few plan ids, first_item right, off by one or anywhere, more set or
+// not, mixed display modes, shared starts, fields in and out of range, now and then a CANCEL):
+// the daemon neither crashes nor stalls, counts every part as received, and every frame it
+// hands to the bus decodes and re-encodes to itself (it never sends what it could not encode).
+TEST(Stream, RandomPartSequencesNeverCrashAndSendOnlyExactFrames) {
+  Rig r(7, 0.05);
+  std::mt19937_64 rng(20261214);
+  const int kParts = 3000;
+  int next[4] = {0, 0, 0, 0};  // items taken so far per plan id, to make many parts continue
+  int appended = 0;            // parts taken that continued a stream
+  const int64_t received0 = r.d->counters().plans_received;
+  for (int k = 0; k < kParts; ++k) {
+    const int id = rng() % 5 ? 1 : 2 + static_cast<int>(rng() % 2);
+    // Mostly valid terms; now and then one with a random kind, node or out-of-range field.
+    const int n = static_cast<int>(rng() % 12);
+    std::vector<pinarray::plan_item_t> items = terms(n, static_cast<int>(rng() % 8));
+    for (auto& it : items) {
+      if (rng() % 40 == 0) it.kind = static_cast<int16_t>(rng() % 40);
+      if (rng() % 40 == 0) it.node = static_cast<int16_t>(rng() % 200);
+      if (rng() % 40 == 0) it.field[rng() % 7] = static_cast<int32_t>(static_cast<uint32_t>(rng()));
+    }
+    int first = 0;
+    switch (rng() % 6) {
+      case 0:
+        first = 0;
+        break;
+      case 1:
+        first = next[id] + 1;
+        break;
+      case 2:
+        first = static_cast<int>(rng() % 5000) - 10;
+        break;
+      default:
+        first = next[id];
+    }
+    const int8_t display = static_cast<int8_t>(rng() % 10 ? 0 : rng() % 4);
+    pinarray::plan_t p = part(id, first, items, rng() % 4 != 0, display, rng() % 10 == 0);
+    if (rng() % 32 == 0) p.start_utime = 1;
+    const int64_t rejected_before = r.d->counters().plans_rejected;
+    r.send(p);
+    if (r.d->counters().plans_rejected == rejected_before) {  // taken
+      next[id] = first + n;
+      appended += first > 0;
+    }
+    if (k % 50 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));  // frames go
+    if (rng() % 200 == 0) {
+      pinarray::command_t c{};
+      c.utime = 0;
+      c.version = pinarray::command_t::VERSION;
+      c.command = pinarray::command_t::CANCEL;
+      c.node = 0;
+      c.period_s = 0;
+      std::vector<uint8_t> b(static_cast<size_t>(c.getEncodedSize()));
+      c.encode(b.data(), 0, static_cast<int>(b.size()));
+      r.d->handle_command_bytes(b.data(), b.size());
+    }
+  }
+  const DaemonCounters dc = r.d->counters();
+  EXPECT_EQ(received0 + kParts, dc.plans_received);
+  // Both paths were taken many times: parts accepted (appended or new) and parts rejected.
+  const int64_t rejected = dc.plans_rejected;
+  std::printf("%d parts: %lld rejected, %d appended\n", kParts, static_cast<long long>(rejected),
+              appended);
+  EXPECT_GT(rejected, kParts / 10);
+  EXPECT_GT(appended, kParts / 20);
+  // Still alive: a last whole plan goes out in full.
+  r.send(part(9, 0, terms(3), false));
+  EXPECT_TRUE(Rig::wait_for([&] { return r.of_plan(9).size() >= 3; }, 5000));
+  std::lock_guard<std::mutex> lk(r.mu);
+  std::printf("%zu frames sent\n", r.sent.size());
+  ASSERT_GT(r.sent.size(), 40u);  // ~160 on an idle host: the sleeps let the queue drain
+  for (const SentFrame& s : r.sent) {
+    pa_msg m;
+    ASSERT_EQ(PA_OK, pa_decode(&s.f, &m));
+    pa_frame back{};
+    ASSERT_EQ(PA_OK, pa_encode(&m, &back, nullptr));
+    ASSERT_TRUE(testing_pa::same(s.f, back));
+  }
 }
