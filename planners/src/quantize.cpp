@@ -100,6 +100,29 @@ static double sse(const std::vector<double>& r, const std::vector<int32_t>& c) {
   return s;
 }
 
+// The least-squares amplitude (raw) from sum r b and sum b^2 of the unit-stroke basis b.
+static int32_t amp_start(double rb, double bb) {
+  return static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * rb / bb), -32768.0, 32767.0));
+}
+
+// The exact search over neighbouring raw values: from a (error best), one step at a time in
+// each direction while err(candidate) is lower. Returns the amplitude, best its error.
+template <class Err>
+static int32_t walk_amplitude(int32_t a, double& best, Err err) {
+  for (int dir : {-1, 1}) {
+    for (int step = 1; step <= 8; ++step) {
+      const int32_t cand = a + dir * step;
+      if (cand < -32768 || cand > 32767) break;
+      const double e = err(cand);
+      if (!(e < best)) break;
+      best = e;
+      a = cand;
+      step = 0;  // keep walking from the new best
+    }
+  }
+  return a;
+}
+
 // The wave's value is not a rounding of A times something independent of A: every amplitude
 // tried is evaluated.
 static double fit_amplitude_eval(pa_msg& m, int amp_field, const std::vector<double>& residual_hu,
@@ -120,27 +143,14 @@ static double fit_amplitude_eval(pa_msg& m, int amp_field, const std::vector<dou
     contrib.assign(b.size(), 0);
     return sse(residual_hu, contrib);
   }
-  int32_t a =
-      static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * rb / bb), -32768.0, 32767.0));
-  value(a, contrib);
+  const int32_t a0 = amp_start(rb, bb);
+  value(a0, contrib);
   double best = sse(residual_hu, contrib);
-  for (int dir : {-1, 1}) {
-    for (int step = 1; step <= 8; ++step) {
-      const int32_t cand = a + dir * step;
-      if (cand < -32768 || cand > 32767) break;
-      value(cand, c);
-      const double e = sse(residual_hu, c);
-      if (e < best) {
-        best = e;
-        contrib = c;
-        a = cand;
-        step = 0;  // keep walking from the new best
-      } else {
-        break;
-      }
-    }
-  }
-  m.f[amp_field] = a;
+  const int32_t a = walk_amplitude(a0, best, [&](int32_t cand) {
+    value(cand, c);
+    return sse(residual_hu, c);
+  });
+  value(a, contrib);  // leaves m.f[amp_field] = a
   return best;
 }
 
@@ -221,23 +231,10 @@ double fit_amplitude(pa_msg& m, int amp_field, const std::vector<double>& residu
     contrib.assign(n, 0);
     return b.sse;
   }
-  int32_t a =
-      static_cast<int32_t>(std::clamp(std::round(kAmpPerStroke * b.rv / b.vv), -32768.0, 32767.0));
-  double best = amp_sums(a, u.data(), r, n).sse;
-  for (int dir : {-1, 1}) {
-    for (int step = 1; step <= 8; ++step) {
-      const int32_t cand = a + dir * step;
-      if (cand < -32768 || cand > 32767) break;
-      const double e = amp_sums(cand, u.data(), r, n).sse;
-      if (e < best) {
-        best = e;
-        a = cand;
-        step = 0;  // keep walking from the new best
-      } else {
-        break;
-      }
-    }
-  }
+  double best = amp_sums(amp_start(b.rv, b.vv), u.data(), r, n).sse;
+  const int32_t a = walk_amplitude(amp_start(b.rv, b.vv), best, [&](int32_t cand) {
+    return amp_sums(cand, u.data(), r, n).sse;
+  });
   m.f[amp_field] = a;
   contrib.resize(n);
   for (size_t i = 0; i < n; ++i) contrib[i] = pa_amp_scale(static_cast<int16_t>(a), unit[i]);
