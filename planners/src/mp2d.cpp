@@ -335,24 +335,47 @@ __attribute__((always_inline)) inline void fft_br(v4d* re, v4d* im) {
 }
 
 // Fold of one window onto LF bins, four lanes at a time: F[k] = sum_t g[k + t LF] x[k + t LF]
-// (x at p + (k + t LF) * stride), written at bit-reversed index br[k] when Rev.
-template <int LF, bool Rev>
+// (x at p + (k + t LF) * stride), written at bit-reversed index br[k] when Rev. LC > 0 is the
+// window's length L known at compile time (fixed_L): the runs and the last partial one unroll
+// whole with no test per bin, and the first run is stored rather than added to zeros (the same
+// sums). A 64x64 mp2d plan: 56 M instructions fewer of 680 M (callgrind).
+__attribute__((always_inline)) inline v4d gx(const double* g, const double* p, size_t stride,
+                                             int m) {
+  return g[m] * ld4(p + static_cast<size_t>(m) * stride);
+}
+template <int LF, bool Rev, int LC = 0>
 __attribute__((always_inline)) inline void fold(const double* g, int L, const double* p,
                                                 size_t stride, v4d* F) {
   static constexpr BitRev<LF> br{};
-#pragma GCC unroll 32
-  for (int k = 0; k < LF; ++k) F[k] = v4d{};
-  // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
   int m0 = 0;
+  if constexpr (LC > 0) {
+    L = LC;
+#pragma GCC unroll 32
+    for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] = k < LC ? gx(g, p, stride, k) : v4d{};
+    m0 = LF;
+  } else {
+#pragma GCC unroll 32
+    for (int k = 0; k < LF; ++k) F[k] = v4d{};
+  }
+  // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
+#pragma GCC unroll 4
   for (; m0 + LF <= L; m0 += LF) {
 #pragma GCC unroll 32
-    for (int k = 0; k < LF; ++k)
-      F[Rev ? br.v[k] : k] += g[m0 + k] * ld4(p + static_cast<size_t>(m0 + k) * stride);
+    for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
   }
 #pragma GCC unroll 32
   for (int k = 0; k < LF; ++k)
-    if (m0 + k < L)
-      F[Rev ? br.v[k] : k] += g[m0 + k] * ld4(p + static_cast<size_t>(m0 + k) * stride);
+    if (m0 + k < L) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
+}
+
+// The window lengths with kernels of their own, per fold length LF: the default dictionary's
+// (s = 0.5 * 2^j: L = 3, 5, 9, 19, 37 at LF = 1, 2, 4, 8, 16; known_L) and the cosines' L = LF
+// (axes of 16 to 128 modules, a power of two; cosine_L). Any other length is read at run time.
+constexpr int known_L(int LF) {
+  return LF == 1 ? 3 : LF == 2 ? 5 : LF == 4 ? 9 : LF == 8 ? 19 : LF == 16 ? 37 : 0;
+}
+constexpr int cosine_L(int LF) {
+  return LF >= 16 && LF <= 128 ? LF : 0;
 }
 
 // Four lanes of four vectors transposed: out[l][i] = in[i][l].
@@ -373,7 +396,7 @@ __attribute__((always_inline)) inline void transpose4(const v4d* in, v4d* out) {
 // A[top + y][jx * npx + ix], re and im planes (im left alone when LF <= 2: those bins are real).
 // The lanes are rows; with P = 4 positions a 4x4 transpose turns them into four stores along a
 // row of A (element by element, the stores cost more than the transform).
-template <int LF, int P>
+template <int LF, int P, int LC>
 __attribute__((always_inline)) inline void x_group(const BlockLayout& b, int ix, int y,
                                                    const double* rT, int rs, int xl, double* Are,
                                                    double* Aim) {
@@ -385,7 +408,7 @@ __attribute__((always_inline)) inline void x_group(const BlockLayout& b, int ix,
     for (int q = 0; q < P; ++q) {
       const double* col = rT + static_cast<size_t>(a.o0[static_cast<size_t>(ix + q)] + xl) * rs + y;
       v4d F[LF];
-      fold<LF, false>(a.gw.data(), a.L, col, static_cast<size_t>(rs), F);
+      fold<LF, false, LC>(a.gw.data(), a.L, col, static_cast<size_t>(rs), F);
       if constexpr (LF == 1) {
         Xr[q][0] = F[0];
       } else if constexpr (LF == 2) {
@@ -435,20 +458,20 @@ __attribute__((always_inline)) inline void x_group(const BlockLayout& b, int ix,
 // Positions [ia, ib) for rows [y0, y1) (multiples of 4). Rows outermost: four rows of A are
 // written whole before the next (positions outermost wrote every row of A per position group,
 // half cache lines that were evicted before the other half came: 128x128 took 10x 64x64's time).
-template <int LF>
+template <int LF, int LC>
 __attribute__((always_inline)) inline void x_kernel(const BlockLayout& b, int ia, int ib,
                                                     const double* rT, int rs, int xl, int y0,
                                                     int y1, double* Are, double* Aim) {
   for (int y = y0; y < y1; y += 4) {
     int ix = ia;
-    for (; ix + 4 <= ib; ix += 4) x_group<LF, 4>(b, ix, y, rT, rs, xl, Are, Aim);
-    for (; ix < ib; ++ix) x_group<LF, 1>(b, ix, y, rT, rs, xl, Are, Aim);
+    for (; ix + 4 <= ib; ix += 4) x_group<LF, 4, LC>(b, ix, y, rT, rs, xl, Are, Aim);
+    for (; ix < ib; ++ix) x_group<LF, 1, LC>(b, ix, y, rT, rs, xl, Are, Aim);
   }
 }
 
 // The y transforms of window row iy over columns [c0, c1) (multiples of 4) and their energies:
 // per column the largest over the y bins (emax) and, with Track, the first bin reaching it.
-template <int LF, bool Real, bool Track>
+template <int LF, bool Real, bool Track, int LC>
 __attribute__((always_inline)) inline void y_kernel(const BlockLayout& b, int iy, int c0, int c1,
                                                     const double* Are, const double* Aim,
                                                     double* emax, double* jbest) {
@@ -462,7 +485,7 @@ __attribute__((always_inline)) inline void y_kernel(const BlockLayout& b, int iy
     if constexpr (Real) {
       static_assert(LF <= 2, "real blocks have at most 2 bins");
       v4d F[LF];
-      fold<LF, false>(a.gw.data(), a.L, Are + r0 + static_cast<size_t>(c), ncs, F);
+      fold<LF, false, LC>(a.gw.data(), a.L, Are + r0 + static_cast<size_t>(c), ncs, F);
       v4d X[LF];
       if constexpr (LF == 1) {
         X[0] = F[0];
@@ -477,8 +500,8 @@ __attribute__((always_inline)) inline void y_kernel(const BlockLayout& b, int iy
       }
     } else {
       v4d Fr[LF], Fi[LF];
-      fold<LF, true>(a.gw.data(), a.L, Are + r0 + static_cast<size_t>(c), ncs, Fr);
-      fold<LF, true>(a.gw.data(), a.L, Aim + r0 + static_cast<size_t>(c), ncs, Fi);
+      fold<LF, true, LC>(a.gw.data(), a.L, Are + r0 + static_cast<size_t>(c), ncs, Fr);
+      fold<LF, true, LC>(a.gw.data(), a.L, Aim + r0 + static_cast<size_t>(c), ncs, Fi);
       fft_br<LF>(Fr, Fi);
 #pragma GCC unroll 32
       for (int j = 0; j < LF; ++j) {
@@ -494,33 +517,58 @@ __attribute__((always_inline)) inline void y_kernel(const BlockLayout& b, int iy
   }
 }
 
-// The kernels for each fold length, compiled per target (the hot loops' clones).
+// The kernels for each fold length and window length (fold's LC), compiled per target (the hot
+// loops' clones). Each fixed length is a kernel of its own (compile time: 36 s -> ~100 s for this
+// file); the y kernels that track the best bin run for one window per term, so only with L read
+// at run time (the same sums in the same order: the same energies).
+#define PA_WITH_L(n, L, call, Track)             \
+  do {                                           \
+    if constexpr (!(Track) && known_L(n) > 0) {  \
+      if ((L) == known_L(n)) {                   \
+        constexpr int LC = known_L(n);           \
+        return call;                             \
+      }                                          \
+    }                                            \
+    if constexpr (!(Track) && cosine_L(n) > 0) { \
+      if ((L) == n) {                            \
+        constexpr int LC = cosine_L(n);          \
+        return call;                             \
+      }                                          \
+    }                                            \
+    constexpr int LC = 0;                        \
+    return call;                                 \
+  } while (0)
+
 PA_MP2D_HOT void x_any(const BlockLayout& b, int ia, int ib, const double* rT, int rs, int xl,
                        int y0, int y1, double* Are, double* Aim) {
-  switch (b.ax.Lf) {
 #define PA_X(n) \
   case n:       \
-    return x_kernel<n>(b, ia, ib, rT, rs, xl, y0, y1, Are, Aim);
+    PA_WITH_L(n, b.ax.L, (x_kernel<n, LC>(b, ia, ib, rT, rs, xl, y0, y1, Are, Aim)), false);
+  switch (b.ax.Lf) {
     PA_X(1) PA_X(2) PA_X(4) PA_X(8) PA_X(16) PA_X(32) PA_X(64) PA_X(128) PA_X(256)
-#undef PA_X
   }
+#undef PA_X
 }
 
 template <bool Track>
 PA_MP2D_HOT void y_any(const BlockLayout& b, int iy, int c0, int c1, const double* Are,
                        const double* Aim, double* emax, double* jbest) {
+#define PA_Y(n, real) \
+  PA_WITH_L(n, b.ay.L, (y_kernel<n, real, Track, LC>(b, iy, c0, c1, Are, Aim, emax, jbest)), Track)
   if (b.real) {
-    if (b.ay.Lf == 1) return y_kernel<1, true, Track>(b, iy, c0, c1, Are, Aim, emax, jbest);
-    return y_kernel<2, true, Track>(b, iy, c0, c1, Are, Aim, emax, jbest);
+    if (b.ay.Lf == 1) PA_Y(1, true);
+    PA_Y(2, true);
   }
   switch (b.ay.Lf) {
-#define PA_Y(n) \
-  case n:       \
-    return y_kernel<n, false, Track>(b, iy, c0, c1, Are, Aim, emax, jbest);
-    PA_Y(1) PA_Y(2) PA_Y(4) PA_Y(8) PA_Y(16) PA_Y(32) PA_Y(64) PA_Y(128) PA_Y(256)
-#undef PA_Y
+#define PA_YC(n) \
+  case n:        \
+    PA_Y(n, false);
+    PA_YC(1) PA_YC(2) PA_YC(4) PA_YC(8) PA_YC(16) PA_YC(32) PA_YC(64) PA_YC(128) PA_YC(256)
+#undef PA_YC
   }
+#undef PA_Y
 }
+#undef PA_WITH_L
 
 // The first index of the maximum of e[0..n) (n >= 1) and that maximum, four lanes at a time: each
 // lane keeps its first index of its largest value, then the largest of the lanes with the lowest
