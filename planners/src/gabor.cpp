@@ -179,22 +179,31 @@ Rbf rbf_decoded(const pa_msg& m) {
   return g;
 }
 
-PhaseFit solve_phase(double qu, double qv, double uu, double vv, double uv) {
-  PhaseFit f;
-  double al = 0, be = 0;
+PhaseLs solve_ls(double qu, double qv, double uu, double vv, double uv) {
+  PhaseLs l;
   const double det = uu * vv - uv * uv;
   if (det > 1e-12 * (uu + vv) * (uu + vv)) {
-    al = (vv * qu - uv * qv) / det;
-    be = (uu * qv - uv * qu) / det;
+    l.al = (vv * qu - uv * qv) / det;
+    l.be = (uu * qv - uv * qu) / det;
   } else if (uu >= vv && uu > 0) {
-    al = qu / uu;
+    l.al = qu / uu;
   } else if (vv > 0) {
-    be = qv / vv;
+    l.be = qv / vv;
   }
-  f.energy = al * qu + be * qv;
-  f.a = std::hypot(al, be);
-  f.phi = f.a > 0 ? wrap01(std::atan2(-be, al) / (2 * kPi)) : 0.0;
+  l.energy = l.al * qu + l.be * qv;
+  return l;
+}
+
+PhaseFit phase_of(const PhaseLs& l) {
+  PhaseFit f;
+  f.energy = l.energy;
+  f.a = std::hypot(l.al, l.be);
+  f.phi = f.a > 0 ? wrap01(std::atan2(-l.be, l.al) / (2 * kPi)) : 0.0;
   return f;
+}
+
+PhaseFit solve_phase(double qu, double qv, double uu, double vv, double uv) {
+  return phase_of(solve_ls(qu, qv, uu, vv, uv));
 }
 
 PhaseFit fit_phase(const double* r, const double* env, const double* theta, int len) {

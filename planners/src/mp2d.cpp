@@ -28,6 +28,7 @@
 #include <memory>     // std::shared_ptr, std::unique_ptr
 #include <mutex>      // std::mutex, std::lock_guard
 #include <tuple>      // std::tuple
+#include <utility>    // std::swap
 
 #include "fork_join.hpp"  // fork_join
 #include "greedy.hpp"     // greedy_plan, Support
@@ -864,38 +865,46 @@ struct AxisFit {
     wi.resize(static_cast<size_t>(n));
     // The carrier by rotation and the envelope by its ratio recurrence (g(d + 1) = g(d) q,
     // q *= e^{-2c}), re-seeded every 32 modules: a sincos and an exp per module were a third of
-    // a pursuit term; the recurrences drift by an ulp or so per step. The cut is gauss_pi's.
-    // The complex products are written out (the values std::complex gives, without its NaN
-    // checks: this loop runs for every trial of the pursuit).
+    // a pursuit term; the recurrences drift by an ulp or so per step. The complex products are
+    // written out (the values std::complex gives, without its NaN checks: this loop runs for
+    // every trial of the pursuit).
     const bool fin = s < kInf;
     const double c = fin ? kPi / (s * s) : 0.0, c2 = std::exp(-2 * c);
     const cd step = std::polar(1.0, -2 * kPi * k);
     const double sr = step.real(), si = step.imag();
-    double er = 0, ei = 0, gr = 0, q = 0, Sa = 0, Zr = 0, Zi = 0;
-    for (int i = 0; i < n; ++i) {
-      const int x = o + i;
-      const double d = x - p;
-      if (i % 32 == 0) {
-        const cd e0 = std::polar(1.0, -2 * kPi * k * x);
-        er = e0.real();
-        ei = e0.imag();
-        gr = std::exp(-c * d * d);
-        q = std::exp(-c * (2 * d + 1));
-      } else {
+    // The envelope is cut where gauss_pi cuts it, 1.7724538509055159 |d| / s >= 4: that test
+    // only grows with |d|, so the cut modules [0, lo) and [hi, n) are found from the ends, not
+    // by a division per module.
+    int lo = 0, hi = n;
+    if (fin) {
+      auto cut = [&](int i) { return 1.7724538509055159 * std::abs((o + i) - p) / s >= 4.0; };
+      while (lo < n && cut(lo)) ++lo;
+      while (hi > lo && cut(hi - 1)) --hi;
+    }
+    double Sa = 0, Zr = 0, Zi = 0;
+    for (int i0 = 0; i0 < n; i0 += 32) {
+      const int x0 = o + i0;
+      const double d0 = x0 - p;
+      const cd e0 = std::polar(1.0, -2 * kPi * k * x0);
+      double er = e0.real(), ei = e0.imag();
+      double gr = std::exp(-c * d0 * d0), q = std::exp(-c * (2 * d0 + 1));
+      const int i1 = std::min(n, i0 + 32);
+      for (int i = i0; i < i1; ++i) {
+        const double g = !fin ? 1.0 : i < lo || i >= hi ? 0.0 : gr;
+        wr[static_cast<size_t>(i)] = g * er;
+        wi[static_cast<size_t>(i)] = g * ei;
+        const double gg = g * g;
+        Sa += gg;
+        // g^2 conj(e^2)
+        Zr += (er * er - ei * ei) * gg;
+        Zi += -(er * ei + ei * er) * gg;
+        // The next module's carrier and envelope.
         const double t = er * sr - ei * si;
         ei = er * si + ei * sr;
         er = t;
+        gr *= q;
+        q *= c2;
       }
-      const double g = !fin ? 1.0 : 1.7724538509055159 * std::abs(d) / s >= 4.0 ? 0.0 : gr;
-      gr *= q;
-      q *= c2;
-      wr[static_cast<size_t>(i)] = g * er;
-      wi[static_cast<size_t>(i)] = g * ei;
-      const double gg = g * g;
-      Sa += gg;
-      // g^2 conj(e^2)
-      Zr += (er * er - ei * ei) * gg;
-      Zi += -(er * ei + ei * er) * gg;
     }
     S = Sa;
     Z = cd(Zr, Zi);
@@ -908,13 +917,15 @@ struct AxisFit {
 };
 
 // The least squares of the residual on span{e cos(2 pi th), e sin(2 pi th)}, from the atom's
-// correlation X = sum e^{-2 pi i th} g r and both axes' Gram sums.
-Mp2DMatch fit_from(const AxisFit& fx, const AxisFit& fy, cd X, double s, double px, double py,
-                   double kx, double ky) {
+// correlation X = sum e^{-2 pi i th} g r and both axes' Gram sums: the coefficients and the energy
+// (ls_from), then the atom (match_of: its amplitude and phase).
+PhaseLs ls_from(const AxisFit& fx, const AxisFit& fy, cd X) {
   const double S0 = fx.S * fy.S;
   const cd Z = fx.Z * fy.Z;
-  const PhaseFit f = solve_phase(X.real(), -X.imag(), 0.5 * (S0 + Z.real()), 0.5 * (S0 - Z.real()),
-                                 0.5 * Z.imag());
+  return solve_ls(X.real(), -X.imag(), 0.5 * (S0 + Z.real()), 0.5 * (S0 - Z.real()),
+                  0.5 * Z.imag());
+}
+Mp2DMatch match_of(const PhaseFit& f, double s, double px, double py, double kx, double ky) {
   Mp2DMatch m;
   m.atom = {f.a, s, px, py, kx, ky, f.phi};
   m.energy = f.energy;
@@ -945,17 +956,24 @@ PA_MP2D_HOT cd row_sum(const AxisFit& fx, const double* r, int cols, int y) {
 
 }  // namespace
 
-Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const {
-  // The sums are separable, sum_y wy sum_x wx r(y, x): an exponential and a sincos per row and
-  // column instead of per module.
-  const Rect rc = gabor2d_rect(s, px, py, impl_->rows, impl_->cols);
-  thread_local AxisFit fx, fy;
+namespace {
+// The correlation of a whole atom, its axes' factors set in fx and fy. The sums are separable,
+// sum_y wy sum_x wx r(y, x): an exponential and a sincos per row and column instead of per module.
+cd atom_sum(const double* r, int rows, int cols, double s, double px, double py, double kx,
+            double ky, AxisFit& fx, AxisFit& fy) {
+  const Rect rc = gabor2d_rect(s, px, py, rows, cols);
   fx.set(s, px, kx, rc.x0, rc.w);
   fy.set(s, py, ky, rc.y0, rc.h);
   cd X = 0;
-  for (int j = 0; j < rc.h; ++j)
-    X += fy.mul(j, row_sum(fx, impl_->r.data(), impl_->cols, rc.y0 + j));
-  return fit_from(fx, fy, X, s, px, py, kx, ky);
+  for (int j = 0; j < rc.h; ++j) X += fy.mul(j, row_sum(fx, r, cols, rc.y0 + j));
+  return X;
+}
+}  // namespace
+
+Mp2DMatch Mp2D::fit(double s, double px, double py, double kx, double ky) const {
+  thread_local AxisFit fx, fy;
+  const cd X = atom_sum(impl_->r.data(), impl_->rows, impl_->cols, s, px, py, kx, ky, fx, fy);
+  return match_of(phase_of(ls_from(fx, fy, X)), s, px, py, kx, ky);
 }
 
 Mp2DMatch Mp2D::match() const {
@@ -1074,31 +1092,36 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
             g.s *= std::exp2(sg * dls);
             if (g.s < 0.45 || g.s > 100.0) continue;
           }
-          Mp2DMatch t;
+          // A trial is compared by its energy; its amplitude and phase are worked out only when
+          // it wins on energy (a hypot and an atan2 for most trials otherwise).
           cd X = 0;
+          PhaseLs l;
           if (c == 0 || c == 2) {
             set_x(g, fx);
             for (int i = 0; i < fx.n; ++i) X += fx.mul(i, col(fx.o + i));
-            t = fit_from(fx, by, X, g.s, g.px, g.py, g.kx, g.ky);
+            l = ls_from(fx, by, X);
           } else if (c == 1 || c == 3) {
             set_y(g, fy);
             for (int j = 0; j < fy.n; ++j) X += fy.mul(j, row(fy.o + j));
-            t = fit_from(bx, fy, X, g.s, g.px, g.py, g.kx, g.ky);
+            l = ls_from(bx, fy, X);
           } else {
-            t = fit(g.s, g.px, g.py, g.kx, g.ky);
+            X = atom_sum(r, R, C, g.s, g.px, g.py, g.kx, g.ky, fx, fy);
+            l = ls_from(fx, fy, X);
           }
-          if (t.energy > best.energy * (1 + 1e-12) && t.atom.a <= amax) {
-            best = t;
-            improved = true;
-            // The moved axis' factors become the best's; the sums made with them are stale.
-            if (c == 0 || c == 2 || c == 4) {
-              set_x(best.atom, bx);
-              std::fill(hT.begin(), hT.end(), 0);
-            }
-            if (c == 1 || c == 3 || c == 4) {
-              set_y(best.atom, by);
-              std::fill(hU.begin(), hU.end(), 0);
-            }
+          if (!(l.energy > best.energy * (1 + 1e-12))) continue;
+          const PhaseFit f = phase_of(l);
+          if (!(f.a <= amax)) continue;
+          best = match_of(f, g.s, g.px, g.py, g.kx, g.ky);
+          improved = true;
+          // The moved axis' factors become the best's (the trial's, the same values); the sums
+          // made with the old ones are stale.
+          if (c == 0 || c == 2 || c == 4) {
+            std::swap(bx, fx);
+            std::fill(hT.begin(), hT.end(), 0);
+          }
+          if (c == 1 || c == 3 || c == 4) {
+            std::swap(by, fy);
+            std::fill(hU.begin(), hU.end(), 0);
           }
         }
       }

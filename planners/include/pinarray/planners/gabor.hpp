@@ -61,5 +61,13 @@ struct PhaseFit {
 PhaseFit fit_phase(const double* r, const double* env, const double* theta, int len);
 // The same from the sums: qu = <r, u>, qv = <r, v>, uu = |u|^2, vv = |v|^2, uv = <u, v>.
 PhaseFit solve_phase(double qu, double qv, double uu, double vv, double uv);
+// solve_phase in two parts: the coefficients of u and v and the energy (what a pursuit's trial is
+// compared by), then the amplitude and phase (a hypot and an atan2, for the trials that win).
+// solve_phase(...) is phase_of(solve_ls(...)), bit for bit.
+struct PhaseLs {
+  double al = 0, be = 0, energy = 0;
+};
+PhaseLs solve_ls(double qu, double qv, double uu, double vv, double uv);
+PhaseFit phase_of(const PhaseLs& l);
 
 }  // namespace pinarray::planners
