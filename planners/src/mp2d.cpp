@@ -580,26 +580,57 @@ struct ArgMax {
   int i;
 };
 PA_MP2D_HOT ArgMax row_argmax(const double* __restrict e, int n) {
+  // Two sets of lanes, eight values a step: one set's compare and blends wait for the last
+  // step's, so one set took a dependency chain's time.
   typedef long long v4l __attribute__((vector_size(32)));
-  v4d m4 = {-1, -1, -1, -1}, i4 = {0, 1, 2, 3}, b4 = i4;
+  v4d m4 = {-1, -1, -1, -1}, n4 = m4, i4 = {0, 1, 2, 3}, j4 = {4, 5, 6, 7}, b4 = i4, c4 = j4;
   int i = 0;
-  for (; i + 4 <= n; i += 4) {
-    const v4d v = ld4(e + i);
-    const v4l gt = v > m4;
-    m4 = gt ? v : m4;
-    b4 = gt ? i4 : b4;
-    i4 += 4.0;
+  for (; i + 8 <= n; i += 8) {
+    const v4d v = ld4(e + i), w = ld4(e + i + 4);
+    const v4l gv = v > m4, gw = w > n4;
+    m4 = gv ? v : m4;
+    b4 = gv ? i4 : b4;
+    n4 = gw ? w : n4;
+    c4 = gw ? j4 : c4;
+    i4 += 8.0;
+    j4 += 8.0;
   }
-  ArgMax r{-1, 0};
-  for (int l = 0; l < 4; ++l)
-    if (m4[l] > r.e || (m4[l] == r.e && static_cast<int>(b4[l]) < r.i)) {
-      r.e = m4[l];
-      r.i = static_cast<int>(b4[l]);
-    }
-  for (; i < n; ++i)
-    if (e[i] > r.e) r = {e[i], i};
+  if (i + 4 <= n) {
+    const v4d v = ld4(e + i);
+    const v4l gv = v > m4;
+    m4 = gv ? v : m4;
+    b4 = gv ? i4 : b4;
+    i += 4;
+  }
+  // The lanes merged without branches (which of them holds the maximum is data, and the
+  // mispredicted branches were most of a call): the larger of each pair, the first window of
+  // equal ones, then across the lanes.
+  const v4l gn = n4 > m4 || (n4 == m4 && c4 < b4);
+  m4 = gn ? n4 : m4;
+  b4 = gn ? c4 : b4;
+  v4d mx = m4;
+  for (const v4l sh : {v4l{2, 3, 0, 1}, v4l{1, 0, 3, 2}}) {
+    const v4d o = __builtin_shuffle(mx, sh);
+    mx = o > mx ? o : mx;
+  }
+  v4d bi = m4 == mx ? b4 : double(n) + v4d{};
+  for (const v4l sh : {v4l{2, 3, 0, 1}, v4l{1, 0, 3, 2}}) {
+    const v4d o = __builtin_shuffle(bi, sh);
+    bi = o < bi ? o : bi;
+  }
+  ArgMax r{mx[0], static_cast<int>(bi[0])};
+  for (; i < n; ++i) {
+    const bool gt = e[i] > r.e;
+    r.e = gt ? e[i] : r.e;
+    r.i = gt ? i : r.i;
+  }
   if (r.i >= n) r.i = n - 1;  // every value below -1 (never: energies are >= 0)
   return r;
+}
+
+// The larger of two maxima, the first window of equal ones.
+ArgMax first_max(const ArgMax& a, const ArgMax& b) {
+  return b.e > a.e || (b.e == a.e && b.i < a.i) ? b : a;
 }
 
 // Per window t: the larger of its best so far and kx bin jx's best (y bin jbest[t]), with its
@@ -782,13 +813,29 @@ struct Mp2D::Impl {
         s.bestE[wi] = wbest[static_cast<size_t>(t)];
         if (Track) s.bestJ[wi] = static_cast<int>(wj[static_cast<size_t>(t)]);
       }
-    }
-    for (int iy = ya; iy < yb; ++iy) {
-      // The row's maximum and its first window.
-      const double* e = s.bestE.data() + static_cast<size_t>(iy) * static_cast<size_t>(npx);
-      const ArgMax m = row_argmax(e, npx);
-      s.rowE[static_cast<size_t>(iy)] = m.e;
-      s.rowI[static_cast<size_t>(iy)] = iy * npx + m.i;
+      // The row's maximum and its first window: of the changed windows from wbest, of the others
+      // from bestE (their values are unchanged: the old maximum, unless it was a changed window).
+      // The changed windows are not read back from bestE: its element stores do not forward to
+      // wide loads, and the stalls took 3 % of a plan.
+      const size_t uy = static_cast<size_t>(iy);
+      ArgMax m = row_argmax(wbest.data(), w);
+      m.i += ia;
+      if (w < npx) {
+        const double* e = s.bestE.data() + uy * static_cast<size_t>(npx);
+        const int old = s.rowI[uy] - iy * npx;
+        if (old < ia || old >= ib) {
+          m = first_max(m, {s.rowE[uy], old});
+        } else {
+          if (ia > 0) m = first_max(row_argmax(e, ia), m);
+          if (ib < npx) {
+            ArgMax right = row_argmax(e + ib, npx - ib);
+            right.i += ib;
+            m = first_max(m, right);
+          }
+        }
+      }
+      s.rowE[uy] = m.e;
+      s.rowI[uy] = iy * npx + m.i;
     }
     s.maxE = -1;
     for (int iy = 0; iy < ay.npos; ++iy)
