@@ -23,6 +23,7 @@
 #include <algorithm>  // std::clamp, std::fill, std::max, std::min, std::stable_sort
 #include <cmath>      // std::cos, std::sin, std::exp2, std::ceil, std::lround
 #include <complex>    // std::complex
+#include <cstdint>    // uint64_t
 #include <cstring>    // std::memcpy
 #include <map>        // std::map
 #include <memory>     // std::shared_ptr, std::unique_ptr
@@ -898,6 +899,35 @@ long Mp2D::atoms() const {
 
 namespace {
 
+// The seeds of AxisFit's recurrences, memoized: a pursuit's trials move one parameter, so most
+// of their sincos and exp have been computed for the trial before (a sincos and two exps per
+// axis and 32 modules were ~5 % of a 64x64 plan). Keyed by the arguments' bits (so the values
+// are those the calls give), direct mapped.
+struct SeedCache {
+  struct Entry {
+    uint64_t a = ~0ull, b = ~0ull;  // the arguments' bits (no double has these both)
+    double u = 0, v = 0;
+  };
+  Entry e[128];
+  static uint64_t bits(double d) {
+    uint64_t u;
+    std::memcpy(&u, &d, sizeof u);
+    return u;
+  }
+  template <class F>
+  Entry& get(double a, double b, F make) {
+    const uint64_t ka = bits(a), kb = bits(b);
+    const uint64_t h = (ka ^ (kb * 0x9E3779B97F4A7C15ull)) * 0xD6E8FEB86659FD93ull;
+    Entry& x = e[h >> 57];
+    if (x.a != ka || x.b != kb) {
+      x.a = ka;
+      x.b = kb;
+      make(x);
+    }
+    return x;
+  }
+};
+
 // One axis of a 2-D atom over its support [o, o + n) (gabor2d_rect's): w_i = g(x - p)
 // e^{-2 pi i k x} at x = o + i, and the Gram sums S = sum g^2, Z = sum g^2 e^{4 pi i k x}.
 struct AxisFit {
@@ -916,9 +946,18 @@ struct AxisFit {
     // written out (the values std::complex gives, without its NaN checks: this loop runs for
     // every trial of the pursuit).
     const bool fin = s < kInf;
-    const double c = fin ? kPi / (s * s) : 0.0, c2 = std::exp(-2 * c);
-    const cd step = std::polar(1.0, -2 * kPi * k);
-    const double sr = step.real(), si = step.imag();
+    thread_local SeedCache carrier, envelope;
+    const double c = fin ? kPi / (s * s) : 0.0;
+    const double c2 = envelope.get(c, kInf, [&](SeedCache::Entry& x) { x.u = std::exp(-2 * c); }).u;
+    // e^{-2 pi i k x} for x = x0 (the seeds) and the step (x = 1: the same product).
+    auto polar_kx = [&](int x0) -> const SeedCache::Entry& {
+      return carrier.get(k, x0, [&](SeedCache::Entry& x) {
+        const cd e0 = std::polar(1.0, -2 * kPi * k * x0);
+        x.u = e0.real();
+        x.v = e0.imag();
+      });
+    };
+    const double sr = polar_kx(1).u, si = polar_kx(1).v;
     // The envelope is cut where gauss_pi cuts it, 1.7724538509055159 |d| / s >= 4: that test
     // only grows with |d|, so the cut modules [0, lo) and [hi, n) are found from the ends, not
     // by a division per module.
@@ -932,9 +971,13 @@ struct AxisFit {
     for (int i0 = 0; i0 < n; i0 += 32) {
       const int x0 = o + i0;
       const double d0 = x0 - p;
-      const cd e0 = std::polar(1.0, -2 * kPi * k * x0);
-      double er = e0.real(), ei = e0.imag();
-      double gr = std::exp(-c * d0 * d0), q = std::exp(-c * (2 * d0 + 1));
+      const SeedCache::Entry& e0 = polar_kx(x0);
+      double er = e0.u, ei = e0.v;
+      const SeedCache::Entry& g0 = envelope.get(c, d0, [&](SeedCache::Entry& x) {
+        x.u = std::exp(-c * d0 * d0);
+        x.v = std::exp(-c * (2 * d0 + 1));
+      });
+      double gr = g0.u, q = g0.v;
       const int i1 = std::min(n, i0 + 32);
       for (int i = i0; i < i1; ++i) {
         const double g = !fin ? 1.0 : i < lo || i >= hi ? 0.0 : gr;
