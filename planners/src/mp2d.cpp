@@ -1047,6 +1047,19 @@ PA_MP2D_HOT cd row_sum(const AxisFit& fx, const double* r, int cols, int y) {
 }  // namespace
 
 namespace {
+// sum_j fy.w[j] r(fy.o + j, x) for the four columns x0 .. x0 + 3, a lane each (each lane's sum in
+// the order of a column's own: the same values).
+PA_MP2D_HOT void col_sums4(const AxisFit& fy, const double* r, int cols, int x0, cd* out) {
+  v4d ur = {0, 0, 0, 0}, ui = ur;
+  const double* p = r + static_cast<size_t>(fy.o) * static_cast<size_t>(cols) + x0;
+  for (int j = 0; j < fy.n; ++j, p += cols) {
+    const v4d v = ld4(p);
+    ur += fy.wr[static_cast<size_t>(j)] * v;
+    ui += fy.wi[static_cast<size_t>(j)] * v;
+  }
+  for (int i = 0; i < 4; ++i) out[i] = cd(ur[i], ui[i]);
+}
+
 // The correlation of a whole atom, its axes' factors set in fx and fy. The sums are separable,
 // sum_y wy sum_x wx r(y, x): an exponential and a sincos per row and column instead of per module.
 cd atom_sum(const double* r, int rows, int cols, double s, double px, double py, double kx,
@@ -1155,14 +1168,21 @@ Mp2DMatch Mp2D::refine(const Mp2DMatch& m0) const {
   };
   auto col = [&](int x) {
     if (!hU[static_cast<size_t>(x)]) {
-      double ur = 0, ui = 0;
-      for (int j = 0; j < by.n; ++j) {
-        const double v = r[static_cast<size_t>(by.o + j) * C + x];
-        ur += by.wr[static_cast<size_t>(j)] * v;
-        ui += by.wi[static_cast<size_t>(j)] * v;
+      if (C >= 4) {
+        // Four neighbouring columns at once (the trials' ranges are runs of columns).
+        const int x0 = std::min(x & ~3, C - 4);
+        col_sums4(by, r, C, x0, &U[static_cast<size_t>(x0)]);
+        for (int i = 0; i < 4; ++i) hU[static_cast<size_t>(x0 + i)] = 1;
+      } else {
+        double ur = 0, ui = 0;
+        for (int j = 0; j < by.n; ++j) {
+          const double v = r[static_cast<size_t>(by.o + j) * C + x];
+          ur += by.wr[static_cast<size_t>(j)] * v;
+          ui += by.wi[static_cast<size_t>(j)] * v;
+        }
+        U[static_cast<size_t>(x)] = cd(ur, ui);
+        hU[static_cast<size_t>(x)] = 1;
       }
-      U[static_cast<size_t>(x)] = cd(ur, ui);
-      hU[static_cast<size_t>(x)] = 1;
     }
     return U[static_cast<size_t>(x)];
   };
