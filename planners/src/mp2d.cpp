@@ -338,9 +338,9 @@ __attribute__((always_inline)) inline void fft_br(v4d* re, v4d* im) {
 
 // Fold of one window onto LF bins, four lanes at a time: F[k] = sum_t g[k + t LF] x[k + t LF]
 // (x at p + (k + t LF) * stride), written at bit-reversed index br[k] when Rev. LC > 0 is the
-// window's length L known at compile time (fixed_L): the runs and the last partial one unroll
-// whole with no test per bin, and the first run is stored rather than added to zeros (the same
-// sums). A 64x64 mp2d plan: 56 M instructions fewer of 680 M (callgrind).
+// window's length L known at compile time (known_L, cosine_L): the runs and the last partial one
+// unroll whole with no test per bin, and the first run is stored rather than added to zeros (the
+// same sums). A 64x64 mp2d plan: 56 M instructions fewer of 680 M (callgrind).
 __attribute__((always_inline)) inline v4d gx(const double* g, const double* p, size_t stride,
                                              int m) {
   return g[m] * ld4(p + static_cast<size_t>(m) * stride);
@@ -520,7 +520,7 @@ __attribute__((always_inline)) inline void y_kernel(const BlockLayout& b, int iy
 }
 
 // The kernels for each fold length and window length (fold's LC), compiled per target (the hot
-// loops' clones). Each fixed length is a kernel of its own (compile time: 36 s -> ~100 s for this
+// loops' clones). Each fixed length is a kernel of its own (compile time: 36 s -> ~80 s for this
 // file); the y kernels that track the best bin run for one window per term, so only with L read
 // at run time (the same sums in the same order: the same energies).
 #define PA_WITH_L(n, L, call, Track)             \
