@@ -319,15 +319,22 @@ TEST(Models, Mp2DLocalUpdatesEqualAFreshEngine) {
 // every atom's energy: the engine's match is the maximum over the discrete dictionary, written
 // out here from MpDictionary's rules, of each atom's direct least-squares fit (Mp2D::fit sums
 // over the atom's support). Odd sizes, the default lean dictionary and the denser one of before
-// (windows longer than 8 bins fold; positions half a scale apart), after some atoms too.
+// (windows longer than 8 bins fold; positions half a scale apart), after some atoms too. The
+// default dictionary also at sizes with its widest scale (s = 8) and with sides of 32 and 64:
+// their folds run the kernels with the window length fixed at compile time (s = 8's L = 37,
+// the cosines' L = LF), the others' the length read at run time.
 TEST(Models, Mp2DMatchIsTheMaximumOfDirectFits) {
   std::mt19937 g(5);
   pp::MpDictionary dense;
   dense.hop_2d = 0.5;
   dense.bins_2d = 4.0;
   dense.min_bins_2d = 8;
+  using Size = std::pair<int, int>;
+  const std::vector<Size> small{{7, 9}, {12, 5}, {17, 16}};
+  std::vector<Size> wide = small;
+  wide.insert(wide.end(), {{40, 32}, {20, 64}, {64, 20}});
   for (const auto& dict : {pp::MpDictionary{}, dense})
-    for (auto sz : {std::pair<int, int>{7, 9}, {12, 5}, {17, 16}}) {
+    for (auto sz : dict.hop_2d == 1.0 ? wide : small) {
       const int R = sz.first, C = sz.second;
       Eigen::VectorXd f(R * C);
       for (int n = 0; n < R * C; ++n) f(n) = static_cast<double>(g() % 2001) / 1000.0 - 1.0;
