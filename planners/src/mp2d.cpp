@@ -349,18 +349,25 @@ template <int LF, bool Rev, int LC = 0>
 __attribute__((always_inline)) inline void fold(const double* g, int L, const double* p,
                                                 size_t stride, v4d* F) {
   static constexpr BitRev<LF> br{};
-  int m0 = 0;
   if constexpr (LC > 0) {
-    L = LC;
+    // The whole runs and the partial one's length as constants (a loop bound by LC left GCC
+    // with out-of-range paths under the sanitizers: -Warray-bounds).
+    constexpr int runs = LC / LF, tail = LC >= LF ? LC - runs * LF : 0;
 #pragma GCC unroll 32
     for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] = k < LC ? gx(g, p, stride, k) : v4d{};
-    m0 = LF;
-  } else {
-#pragma GCC unroll 32
-    for (int k = 0; k < LF; ++k) F[k] = v4d{};
-  }
-  // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
 #pragma GCC unroll 4
+    for (int t = 1; t < runs; ++t) {
+#pragma GCC unroll 32
+      for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, t * LF + k);
+    }
+#pragma GCC unroll 32
+    for (int k = 0; k < tail; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, runs * LF + k);
+    return;
+  }
+#pragma GCC unroll 32
+  for (int k = 0; k < LF; ++k) F[k] = v4d{};
+  // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
+  int m0 = 0;
   for (; m0 + LF <= L; m0 += LF) {
 #pragma GCC unroll 32
     for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
