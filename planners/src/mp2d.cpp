@@ -346,8 +346,8 @@ __attribute__((always_inline)) inline v4d gx(const double* g, const double* p, s
   return g[m] * ld4(p + static_cast<size_t>(m) * stride);
 }
 template <int LF, bool Rev, int LC = 0>
-__attribute__((always_inline)) inline void fold(const double* g, int L, const double* p,
-                                                size_t stride, v4d* F) {
+__attribute__((always_inline)) inline void fold(const double* g, [[maybe_unused]] int L,
+                                                const double* p, size_t stride, v4d* F) {
   static constexpr BitRev<LF> br{};
   if constexpr (LC > 0) {
     // The whole runs and the partial one's length as constants (a loop bound by LC left GCC
@@ -362,19 +362,19 @@ __attribute__((always_inline)) inline void fold(const double* g, int L, const do
     }
 #pragma GCC unroll 32
     for (int k = 0; k < tail; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, runs * LF + k);
-    return;
+  } else {
+#pragma GCC unroll 32
+    for (int k = 0; k < LF; ++k) F[k] = v4d{};
+    // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
+    int m0 = 0;
+    for (; m0 + LF <= L; m0 += LF) {
+#pragma GCC unroll 32
+      for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
+    }
+#pragma GCC unroll 32
+    for (int k = 0; k < LF; ++k)
+      if (m0 + k < L) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
   }
-#pragma GCC unroll 32
-  for (int k = 0; k < LF; ++k) F[k] = v4d{};
-  // Whole runs of LF samples, then the last partial one (the same order of sums as by bin).
-  int m0 = 0;
-  for (; m0 + LF <= L; m0 += LF) {
-#pragma GCC unroll 32
-    for (int k = 0; k < LF; ++k) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
-  }
-#pragma GCC unroll 32
-  for (int k = 0; k < LF; ++k)
-    if (m0 + k < L) F[Rev ? br.v[k] : k] += gx(g, p, stride, m0 + k);
 }
 
 // The window lengths with kernels of their own, per fold length LF: the default dictionary's
