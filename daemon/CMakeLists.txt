@@ -5,7 +5,7 @@ find_path(TOMLPP_INCLUDE toml++/toml.h REQUIRED)
 find_path(CLI11_INCLUDE CLI/CLI.hpp REQUIRED)
 
 set(PINARRAYD_SOURCES
-  src/bus.cpp src/can_timing.cpp src/sim_bus.cpp src/socketcan_bus.cpp src/scheduler.cpp
+  src/bus.cpp src/clock.cpp src/can_timing.cpp src/sim_bus.cpp src/socketcan_bus.cpp src/scheduler.cpp
   src/cpu_latency.cpp
   src/layout.cpp src/plan_validate.cpp src/config.cpp src/notify.cpp src/daemon.cpp)
 

@@ -22,7 +22,7 @@ constexpr int64_t kMaxStartAheadNs = 60000000000LL;   // plan_t.start_utime at m
 constexpr int64_t kStatsKeepaliveNs = 10000000000LL;  // unchanged STATS: published every 10 s
 }  // namespace
 
-Daemon::Daemon(Config cfg) : cfg_(std::move(cfg)) {}
+Daemon::Daemon(Config cfg, Clock& clock) : cfg_(std::move(cfg)), clock_(clock) {}
 
 Daemon::~Daemon() {
   shutdown();
@@ -75,7 +75,8 @@ std::string Daemon::start() {
   sc.rt_priority = cfg_.rt_priority;
   sc.cpu_latency_qos = cpu_latency_qos_;
   try {
-    sched_ = std::make_unique<Scheduler>(*bus_, sc);
+    sched_ = std::make_unique<Scheduler>(*bus_, sc, clock_);
+    status_waiter_ = clock_.make_waiter();
   } catch (const std::exception& e) {
     return e.what();
   }
@@ -116,7 +117,7 @@ DaemonCounters Daemon::counters() const {
 }
 
 void Daemon::reject(const std::string& reason) {
-  const int64_t now = mono_ns();
+  const int64_t now = clock_.mono_ns();
   bool log = false;
   int suppressed = 0;
   {
@@ -142,7 +143,7 @@ void Daemon::reject(const std::string& reason) {
 
 void Daemon::handle_plan_bytes(const void* buf, size_t n) {
   PlanTrace t;
-  t.handler_ns = mono_ns();
+  t.handler_ns = clock_.mono_ns();
   handle_plan(buf, n, &t);
 }
 
@@ -168,17 +169,17 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
   if (r.start_utime > 0) {
     // The shared start on this host's monotonic clock (wall clocks agree across daemons when
     // NTP/PTP runs; the monotonic clock does not jump while the plan waits).
-    const int64_t ahead_ns = r.start_utime * 1000 - real_ns();
+    const int64_t ahead_ns = r.start_utime * 1000 - clock_.real_ns();
     if (ahead_ns > kMaxStartAheadNs) {
       reject("start_utime " + std::to_string(ahead_ns / 1000000) +
              " ms ahead of this host's clock (more than 60 s: clocks not synchronised?)");
       return;
     }
-    r.plan.start_ns = std::max<int64_t>(1, mono_ns() + ahead_ns);
+    r.plan.start_ns = std::max<int64_t>(1, clock_.mono_ns() + ahead_ns);
   }
   shared_plan_id_ = r.start_utime > 0 ? r.plan.id : 0;
   shared_plan_start_ = r.start_utime;
-  trace->validated_ns = mono_ns();
+  trace->validated_ns = clock_.mono_ns();
   trace->plan_id = r.plan.id;
   // A new plan (first_item 0) replaces any stream, open or not (latest wins); with more = true
   // it opens one that the next parts continue.
@@ -194,7 +195,7 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
     stream_.cols = r.cols;
     stream_.addressing = r.addressing;
     stream_.t_msg_s = r.t_msg_s;
-    stream_.last_part_ns = mono_ns();
+    stream_.last_part_ns = clock_.mono_ns();
   }
   r.plan.open = r.more;
   {
@@ -207,7 +208,7 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
     pred_stream_open_ = r.more;
     pred_pending_ = true;
     ++pred_gen_;
-    trace->submitted_ns = mono_ns();
+    trace->submitted_ns = clock_.mono_ns();
     trace_ = *trace;  // before the submit: its first frame may go out at once
   }
   sched_->submit_plan(std::move(r.plan));
@@ -243,7 +244,7 @@ void Daemon::handle_part(PlanResult& r) {
   }
   stream_.items += r.items;
   stream_.slots += r.slots;
-  stream_.last_part_ns = mono_ns();
+  stream_.last_part_ns = clock_.mono_ns();
   stream_.open = r.more;
   std::lock_guard<std::mutex> lk(mu_);
   ++counters_.stream_parts;
@@ -258,7 +259,7 @@ void Daemon::check_stream_timeout() {
   std::lock_guard<std::mutex> sl(stream_mu_);
   if (!stream_.open) return;
   const int64_t timeout_ns = static_cast<int64_t>(std::llround(cfg_.stream_timeout_s * 1e9));
-  if (mono_ns() - stream_.last_part_ns < timeout_ns) return;
+  if (clock_.mono_ns() - stream_.last_part_ns < timeout_ns) return;
   stream_.open = false;
   // Closed as if its last part had come: a latched plan gets its LATCH now.
   std::vector<pa_frame> tail;
@@ -311,7 +312,7 @@ void Daemon::handle_command_bytes(const void* buf, size_t n) {
 
 void Daemon::on_plan(const lcm::ReceiveBuffer* rb, const std::string&) {
   PlanTrace t;
-  t.handler_ns = mono_ns();
+  t.handler_ns = clock_.mono_ns();
   t.kernel_rx_real_ns = rb->recv_utime * 1000;
   handle_plan(rb->data, rb->data_size, &t);
 }
@@ -335,7 +336,7 @@ void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
     }
     if (plan_id != 0 && plan_id != counters_.last_plan_id) {  // the first frame of a new plan
       counters_.last_plan_id = plan_id;
-      counters_.last_plan_first_frame_utime = real_ns() / 1000;
+      counters_.last_plan_first_frame_utime = clock_.real_ns() / 1000;
       if (trace_.plan_id == plan_id && trace_.sent_ns == 0) {
         trace_.sent_ns = t_ns;
         done = trace_;
@@ -421,7 +422,7 @@ void Daemon::publish_status() {
   const PeriodStats ps = sched_->period_stats();
   const BusCounters bc = bus_->counters();
   pinarray::status_t s;
-  s.utime = real_ns() / 1000;
+  s.utime = clock_.real_ns() / 1000;
   s.version = pinarray::status_t::VERSION;
   s.bus = bus_->name();
   s.frames_sent = sc.frames_sent;
@@ -482,7 +483,7 @@ void Daemon::publish_array() {
   update_prediction();
   const std::vector<SimModuleView> v = sim_->snapshot();
   pinarray::array_state_t a;
-  a.utime = real_ns() / 1000;
+  a.utime = clock_.real_ns() / 1000;
   a.rows = static_cast<int16_t>(cfg_.layout.rows);
   a.cols = static_cast<int16_t>(cfg_.layout.cols);
   a.n = a.rows * a.cols;
@@ -528,7 +529,8 @@ std::string Daemon::status_line() const {
 void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_request) {
   const int64_t status_ns = static_cast<int64_t>(1e9 / cfg_.status_hz);
   const int64_t array_ns = cfg_.array_hz > 0 ? static_cast<int64_t>(1e9 / cfg_.array_hz) : 0;
-  int64_t next_status = mono_ns(), next_array = next_status, next_line = next_status + 1000000000LL;
+  int64_t next_status = clock_.mono_ns(), next_array = next_status,
+          next_line = next_status + 1000000000LL;
   while (!stop.load()) {
     // Sleep until the next thing to publish or check (few wakeups: matters on small boards and
     // in the emulated test VM), at most 20 ms so the watchdog check stays prompt. LCM messages
@@ -536,17 +538,17 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
     {
       int64_t next = std::min(next_status, next_line);
       if (array_ns) next = std::min(next, next_array);
-      const int64_t now = mono_ns();
+      const int64_t now = clock_.mono_ns();
       const int64_t until =
           std::max<int64_t>(now + 1000000, std::min<int64_t>(next, now + 20000000));
       if (lcm_on_sender_) {
-        sleep_until_mono(until);
+        status_waiter_->wait(until, nullptr, 0);
       } else {
         lcm_->handleTimeout(static_cast<int>((until - now) / 1000000));
       }
     }
     if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
-    const int64_t now = mono_ns();
+    const int64_t now = clock_.mono_ns();
     notifier_.watchdog(sched_->progress(), now);
     check_stream_timeout();
     if (now >= next_status) {
@@ -567,7 +569,8 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
     }
   }
   shutdown();
-  publish_status();  // the final counters
+  publish_status();        // the final counters
+  status_waiter_.reset();  // this thread waits no more (a manual clock stops counting it)
 }
 
 }  // namespace pinarrayd

@@ -12,6 +12,7 @@
 #include <lcm/lcm-cpp.hpp>  // lcm::LCM, lcm::ReceiveBuffer
 
 #include "bus.hpp"                 // Bus
+#include "clock.hpp"               // Clock, Waiter, system_clock
 #include "config.hpp"              // Config
 #include "notify.hpp"              // Notifier
 #include "pinarray/module_core.h"  // pa_core (the prediction's shadow modules)
@@ -51,7 +52,9 @@ using PlanTraceHook = std::function<void(const PlanTrace&)>;
 
 class Daemon {
  public:
-  explicit Daemon(Config cfg);
+  // Its timing (the scheduler's slots, stream timeouts, status periods, start_utime) runs on
+  // clock: the system clock, or a manual one in tests.
+  explicit Daemon(Config cfg, Clock& clock = system_clock());
   ~Daemon();
   Daemon(const Daemon&) = delete;
   Daemon& operator=(const Daemon&) = delete;
@@ -98,6 +101,10 @@ class Daemon {
   std::string status_line() const;
 
   Config cfg_;
+  Clock& clock_;
+  // run()'s waits: made in start() (before the thread that calls run() can wait in it, so a
+  // manual clock counts it from then) and released when run() returns.
+  std::unique_ptr<Waiter> status_waiter_;
   std::unique_ptr<Bus> bus_;
   SimBus* sim_ = nullptr;
   std::unique_ptr<Scheduler> sched_;

@@ -8,7 +8,6 @@
 #include <sys/eventfd.h>   // eventfd, EFD_NONBLOCK
 #include <sys/mman.h>      // mlockall
 #include <sys/resource.h>  // getrlimit, RLIMIT_MEMLOCK
-#include <sys/timerfd.h>   // timerfd_create, timerfd_settime, TFD_TIMER_ABSTIME
 #include <unistd.h>        // geteuid, read, write, close
 
 #include <algorithm>     // std::nth_element, std::max
@@ -22,22 +21,16 @@ namespace {
 constexpr int64_t kIdleWake = 100000000;  // ns: the loop runs at least this often (watchdog)
 }  // namespace
 
-Scheduler::Scheduler(Bus& bus, SchedulerConfig cfg) : bus_(bus), cfg_(cfg) {
+Scheduler::Scheduler(Bus& bus, SchedulerConfig cfg, Clock& clock)
+    : bus_(bus), cfg_(cfg), clock_(clock) {
   periods_.reserve(cfg_.period_window);
   wake_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
-  timer_fd_ = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-  if (wake_fd_ < 0 || timer_fd_ < 0) {
-    const int e = errno;
-    if (wake_fd_ >= 0) close(wake_fd_);
-    if (timer_fd_ >= 0) close(timer_fd_);
-    throw std::system_error(e, std::generic_category(), "scheduler eventfd/timerfd");
-  }
+  if (wake_fd_ < 0) throw std::system_error(errno, std::generic_category(), "scheduler eventfd");
 }
 
 Scheduler::~Scheduler() {
   stop(false);
   close(wake_fd_);
-  close(timer_fd_);
 }
 
 void Scheduler::set_event_source(int fd, std::function<bool()> on_ready) {
@@ -54,34 +47,20 @@ void Scheduler::wake() {
 }
 
 bool Scheduler::wait_until(int64_t deadline_ns) {
-  itimerspec its{};
-  its.it_value.tv_sec = static_cast<time_t>(deadline_ns / 1000000000LL);
-  its.it_value.tv_nsec = static_cast<long>(deadline_ns % 1000000000LL);
-  if (timerfd_settime(timer_fd_, TFD_TIMER_ABSTIME, &its, nullptr) != 0) {
-    sleep_until_mono(deadline_ns);  // cannot happen with a valid time; keep the deadline anyway
-    return true;
-  }
-  pollfd p[3] = {{timer_fd_, POLLIN, 0}, {wake_fd_, POLLIN, 0}, {event_fd_, POLLIN, 0}};
-  const nfds_t n = event_fd_ >= 0 ? 3 : 2;
-  while (poll(p, n, -1) < 0) {
-    if (errno != EINTR) {
-      sleep_until_mono(deadline_ns);
-      return true;
-    }
-  }
+  pollfd p[2] = {{wake_fd_, POLLIN, 0}, {event_fd_, POLLIN, 0}};
+  const nfds_t n = event_fd_ >= 0 ? 2 : 1;
+  if (waiter_->wait(deadline_ns, p, n))
+    return true;  // the frame first; a message waiting too
+                  // is handled at the next wait
   uint64_t v = 0;
-  if (p[0].revents & POLLIN) {
-    (void)!read(timer_fd_, &v, sizeof(v));
-    return true;  // the frame first; a message waiting too is handled at the next wait
-  }
-  if (p[1].revents & POLLIN) (void)!read(wake_fd_, &v, sizeof(v));
-  if (n == 3 && p[2].revents) {
+  if (p[0].revents & POLLIN) (void)!read(wake_fd_, &v, sizeof(v));
+  if (n == 2 && p[1].revents) {
     if (!on_event_()) {
       std::fprintf(stderr, "pinarrayd: message source failed; no longer polled\n");
       event_fd_ = -1;
     }
   }
-  return mono_ns() >= deadline_ns;
+  return clock_.mono_ns() >= deadline_ns;
 }
 
 void Scheduler::poll_events() {
@@ -98,6 +77,7 @@ void Scheduler::start() {
   if (running_) return;
   running_ = true;
   stopping_ = false;
+  waiter_ = clock_.make_waiter();  // before the thread: a manual clock waits for it from now
   thread_ = std::thread([this] { run(); });
 }
 
@@ -109,6 +89,7 @@ void Scheduler::stop(bool hold) {
   }
   wake();
   thread_.join();  // the sending thread returns after the frame in flight
+  waiter_.reset();
   {
     std::lock_guard<std::mutex> lk(mu_);
     running_ = false;
@@ -164,7 +145,7 @@ bool Scheduler::append(int64_t plan_id, const std::vector<pa_frame>& frames,
       // could have gone). The loop then sends it at the next period from now, never in a burst.
       const int64_t t_msg = plan_.t_msg_ns > 0 ? plan_.t_msg_ns : cfg_.t_msg_ns;
       const int64_t period = cfg_.mode == SchedMode::Periodic ? t_msg : 0;
-      if (mono_ns() > last_plan_send_ns_ + period) ++counters_.stream_underruns;
+      if (clock_.mono_ns() > last_plan_send_ns_ + period) ++counters_.stream_underruns;
     }
     if (!plan_.slots.empty() || !slots.empty()) {
       // Keep one slot per frame: a plan without explicit slots has slot i for frame i.
@@ -213,8 +194,8 @@ void Scheduler::estop(const pa_frame& f) {
     estop_gen_.fetch_add(1);
   }
   std::lock_guard<std::mutex> sl(send_mu_);
-  if (send_blocking(bus_, f, mono_ns() + 100000000LL) == SendResult::Ok) {
-    if (hook_) hook_(f, 0, mono_ns());
+  if (send_blocking(bus_, f, mono_ns() + 100000000LL) == SendResult::Ok) {  // the bus's time
+    if (hook_) hook_(f, 0, clock_.mono_ns());
     std::lock_guard<std::mutex> lk(mu_);
     ++counters_.frames_sent;
     ++counters_.command_frames_sent;
@@ -300,7 +281,7 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
       if (estop_gen_.load() != gen) return;  // an e-stop overtook this frame: drop it
       r = bus_.try_send(f);
       if (r == SendResult::Ok) {
-        const int64_t t = mono_ns();
+        const int64_t t = clock_.mono_ns();
         if (hook_) hook_(f, plan_id, t);
         std::lock_guard<std::mutex> lk(mu_);
         if (plan_id != 0) last_plan_send_ns_ = t;
@@ -315,7 +296,7 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
       // alive on a bus that never drains.
       poll_events();
       if (estop_gen_.load() != gen) return;
-      bus_.wait_writable(mono_ns() + 10000000LL);
+      bus_.wait_writable(mono_ns() + 10000000LL);  // the bus keeps real time
       std::lock_guard<std::mutex> lk(mu_);
       if (stopping_) return;
       continue;
@@ -327,7 +308,7 @@ void Scheduler::send_one(const pa_frame& f, int64_t plan_id) {
         std::lock_guard<std::mutex> lk(mu_);
         if (stopping_) return;
       }
-      wait_until(mono_ns() + 100000000LL);  // messages are still handled meanwhile
+      wait_until(clock_.mono_ns() + 100000000LL);  // messages are still handled meanwhile
     }
     // The loop sees the reopen count change and restarts the shape (once, whoever reopened).
     std::lock_guard<std::mutex> lk(mu_);
@@ -344,8 +325,11 @@ void Scheduler::run() {
   bool streaming = false;
   for (;;) {
     progress_.fetch_add(1, std::memory_order_relaxed);
-    while (stall_.load()) {  // test hook: no progress, no frames
-      sleep_until_mono(mono_ns() + 10000000LL);
+    while (stall_.load()) {  // test hook: no progress, no frames, no messages handled
+      pollfd p{wake_fd_, POLLIN, 0};
+      uint64_t v = 0;
+      if (!waiter_->wait(clock_.mono_ns() + 10000000LL, &p, 1) && (p.revents & POLLIN))
+        (void)!read(wake_fd_, &v, sizeof(v));
       std::lock_guard<std::mutex> lk(mu_);
       if (stopping_) return;
     }
@@ -379,7 +363,7 @@ void Scheduler::run() {
       t_msg =
           plan_.t_msg_ns > 0 && plan_pos_ < plan_.frames.size() ? plan_.t_msg_ns : cfg_.t_msg_ns;
       if (periodic && !idle) {
-        const int64_t now = mono_ns();
+        const int64_t now = clock_.mono_ns();
         // After idle the first frame goes at once if a whole period has passed since the last.
         if (!streaming) next = last_send == 0 ? now : std::max(now, last_send + t_msg);
         deadline = next;
@@ -413,17 +397,18 @@ void Scheduler::run() {
     if (idle) {
       streaming = false;
       // Idle: wake on a message or new work, or after 100 ms so the watchdog sees the loop alive.
-      wait_until(mono_ns() + kIdleWake);
+      wait_until(clock_.mono_ns() + kIdleWake);
       continue;
     }
     bool waited = false;
     if (periodic) {
-      const int64_t now = mono_ns();
+      const int64_t now = clock_.mono_ns();
       if (deadline > now) {
         // Messages are handled while waiting; after one, look again (a newer plan replaces the
         // next frame, a cancel leaves nothing to send). A long wait (a future start, an empty
         // slot) is cut into 100 ms pieces so the watchdog sees the loop alive.
-        if (!wait_until(std::min(deadline, now + kIdleWake)) || mono_ns() < deadline) continue;
+        if (!wait_until(std::min(deadline, now + kIdleWake)) || clock_.mono_ns() < deadline)
+          continue;
         waited = true;
       }
     }
@@ -441,7 +426,7 @@ void Scheduler::run() {
       if (!next_frame(&f, &plan_id, &t_msg)) continue;
     }
     send_one(f, plan_id);
-    const int64_t t = mono_ns();
+    const int64_t t = clock_.mono_ns();
     {
       std::lock_guard<std::mutex> lk(mu_);
       if (streaming && last_send != 0 && (!periodic || deadline == next)) {  // not a gap

@@ -7,11 +7,13 @@
 #include <cstdint>     // int64_t
 #include <deque>       // std::deque
 #include <functional>  // std::function
+#include <memory>      // std::unique_ptr
 #include <mutex>       // std::mutex
 #include <thread>      // std::thread
 #include <vector>      // std::vector
 
 #include "bus.hpp"          // Bus, pa_frame
+#include "clock.hpp"        // Clock, Waiter, system_clock
 #include "cpu_latency.hpp"  // CpuLatencyRequest
 
 namespace pinarrayd {
@@ -73,12 +75,14 @@ struct SchedulerCounters {
 };
 
 // Called from the sending thread right after a frame was handed to the bus.
-// plan_id is the plan the frame belongs to (0: a command), t_ns CLOCK_MONOTONIC.
+// plan_id is the plan the frame belongs to (0: a command), t_ns the scheduler clock's mono_ns().
 using SentHook = std::function<void(const pa_frame&, int64_t plan_id, int64_t t_ns)>;
 
 class Scheduler {
  public:
-  Scheduler(Bus& bus, SchedulerConfig cfg);
+  // Slots, waits and the sent hook's times are on clock (a manual clock in tests); the bus keeps
+  // real time for its own waits (wait_writable, flush).
+  Scheduler(Bus& bus, SchedulerConfig cfg, Clock& clock = system_clock());
   ~Scheduler();
   Scheduler(const Scheduler&) = delete;
   Scheduler& operator=(const Scheduler&) = delete;
@@ -120,9 +124,8 @@ class Scheduler {
 
  private:
   void run();
-  // Wait until the absolute CLOCK_MONOTONIC time deadline_ns (a TFD_TIMER_ABSTIME timerfd) or an
-  // event: a wake() from another thread, or the event source (handled before returning).
-  // True when the deadline passed.
+  // Wait until the absolute time deadline_ns on the clock or an event: a wake() from another
+  // thread, or the event source (handled before returning). True when the deadline passed.
   bool wait_until(int64_t deadline_ns);
   // Handle the event source if it is readable now, without waiting.
   void poll_events();
@@ -134,10 +137,11 @@ class Scheduler {
 
   Bus& bus_;
   SchedulerConfig cfg_;
+  Clock& clock_;
+  std::unique_ptr<Waiter> waiter_;  // the sending thread's, from start() until it has ended
   SentHook hook_;
   mutable std::mutex mu_;
   int wake_fd_ = -1;   // eventfd: submissions from other threads, stop
-  int timer_fd_ = -1;  // timerfd: the next frame's absolute deadline
   int event_fd_ = -1;  // the event source (LCM), -1: none
   std::function<bool()> on_event_;
   std::atomic<std::thread::id> sender_id_{};

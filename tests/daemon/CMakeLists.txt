@@ -1,10 +1,16 @@
 # Daemon tests: unit tests, the sanitizer fuzz run, systemd checks, the end-to-end sim run with
 # the Python client, and the AF_CAN tests the vcan VM runs (pinarray_vcan_test).
+# The manual clock the scheduler, stream and daemon logic tests run on (no wall-clock bounds).
+add_library(pinarray_manual_clock STATIC manual_clock.cpp)
+target_link_libraries(pinarray_manual_clock PUBLIC pinarrayd_lib GTest::gtest)
+target_include_directories(pinarray_manual_clock PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(pinarray_manual_clock PRIVATE ${PINARRAY_WARNINGS})
+
 set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config test_daemon
     test_stream)
 foreach(t ${DAEMON_UNIT_TESTS})
   add_executable(${t} ${t}.cpp)
-  target_link_libraries(${t} PRIVATE pinarrayd_lib GTest::gtest_main)
+  target_link_libraries(${t} PRIVATE pinarrayd_lib pinarray_manual_clock GTest::gtest_main)
   target_compile_options(${t} PRIVATE ${PINARRAY_WARNINGS})
   gtest_discover_tests(${t} TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30)
 endforeach()

@@ -14,6 +14,7 @@
 #include <vector>      // std::vector
 
 #include "daemon.hpp"                   // Daemon, PlanTrace
+#include "manual_clock.hpp"             // testing_pa::ManualClock, wait_sim_wire_done
 #include "pinarray/array_state_t.hpp"   // pinarray::array_state_t
 #include "pinarray/command_t.hpp"       // pinarray::command_t
 #include "pinarray/module_stats_t.hpp"  // pinarray::module_stats_t
@@ -55,12 +56,18 @@ struct StatsSub {
   }
 };
 
+constexpr int64_t kMs = 1000000;
+
+// A daemon on the sim bus, its run() loop on a thread; on the system clock, or on a manual one
+// (then the test moves time, and the destructor moves it until run() has returned).
 struct Running {
   Config cfg;
+  testing_pa::ManualClock* manual = nullptr;
   std::unique_ptr<Daemon> d;
   std::atomic<bool> stop{false};
+  std::atomic<bool> finished{false};
   std::thread loop;
-  explicit Running(int port_offset) {
+  explicit Running(int port_offset, testing_pa::ManualClock* clock = nullptr) : manual(clock) {
     cfg.bus = "sim";
     cfg.lcm_url =
         "udpm://239.255.76.67:" + std::to_string(21000 + (getpid() + port_offset) % 30000) +
@@ -70,15 +77,21 @@ struct Running {
     cfg.array_hz = 100;
     cfg.sim_tau_s = 0.005;
     EXPECT_EQ(finish_config(&cfg), "");
-    d = std::make_unique<Daemon>(cfg);
+    d = clock ? std::make_unique<Daemon>(cfg, *clock) : std::make_unique<Daemon>(cfg);
   }
   std::string start() {
     const std::string e = d->start();
-    if (e.empty()) loop = std::thread([this] { d->run(stop); });
+    if (e.empty()) {
+      loop = std::thread([this] {
+        d->run(stop);
+        finished = true;
+      });
+    }
     return e;
   }
   ~Running() {
     stop = true;
+    while (manual && loop.joinable() && !finished) manual->advance(25 * kMs);
     if (loop.joinable()) loop.join();
   }
 };
@@ -129,7 +142,8 @@ TEST(Daemon, PlanOverLcmReachesTheBusWithItsStamps) {
 }
 
 TEST(Daemon, PredictionIsTheFinalShapeBeforeThePlanIsOut) {
-  Running r(23);
+  testing_pa::ManualClock clock;
+  Running r(23, &clock);
   ASSERT_EQ(r.start(), "");
   ArraySub sub;
   lcm::LCM lc(r.cfg.lcm_url);
@@ -138,25 +152,29 @@ TEST(Daemon, PredictionIsTheFinalShapeBeforeThePlanIsOut) {
   std::thread rx([&] {
     while (!done) lc.handleTimeout(10);
   });
-  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().queue_depth == 0; }, 2000));
+  // The newest array_state_t after moving the clock by dt: one published in its last array
+  // period (array_hz 100 on the daemon's clock); LCM brings it in real time (a hang guard).
+  auto array_after = [&](int64_t dt) {
+    const int64_t due_us = (clock.real_ns() + dt - 10 * kMs) / 1000;
+    clock.advance(dt);
+    EXPECT_TRUE(wait_for([&] { return sub.last().utime >= due_us; }, 20000));
+    return sub.last();
+  };
+  clock.advance(100 * kMs);  // the geometry frames
+  ASSERT_EQ(r.d->scheduler().counters().queue_depth, 0);
   const std::vector<uint8_t> b = testing_pa::bytes(terms_plan(12, 7));  // 13 frames, 130 ms
   r.d->handle_plan_bytes(b.data(), b.size());
-  // Shortly after, while most of the plan is still queued: predicted is already final.
-  ASSERT_TRUE(wait_for(
-      [&] {
-        const SchedulerCounters c = r.d->scheduler().counters();
-        return c.plan_frames_sent >= 2 && c.queue_depth > 5;
-      },
-      2000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(25));  // > 1 / array_hz
-  const pinarray::array_state_t early = sub.last();
-  ASSERT_GT(r.d->scheduler().counters().queue_depth, 0) << "the plan is still going out";
+  // Two array periods later, most of the plan still queued: predicted is already final.
+  const pinarray::array_state_t early = array_after(20 * kMs);
+  EXPECT_EQ(r.d->scheduler().counters().plan_frames_sent, 3);
+  ASSERT_EQ(r.d->scheduler().counters().queue_depth, 10) << "the plan is still going out";
   ASSERT_EQ(early.n, 16);
-  // Sent out, modules settled (tau 5 ms): the targets are what was predicted, bit for bit
-  // (the prediction runs the same module core on the same frames).
-  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().plans_completed >= 1; }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));
-  const pinarray::array_state_t late = sub.last();
+  // Sent out, and over the wire: the targets are what was predicted, bit for bit (the
+  // prediction runs the same module core on the same frames).
+  clock.advance(150 * kMs);
+  ASSERT_EQ(r.d->scheduler().counters().plans_completed, 1);
+  ASSERT_TRUE(testing_pa::wait_sim_wire_done(*r.d->sim()));
+  const pinarray::array_state_t late = array_after(20 * kMs);
   ASSERT_EQ(late.n, 16);
   int differs = 0;
   for (int i = 0; i < 16; ++i) {
@@ -172,8 +190,9 @@ TEST(Daemon, PredictionIsTheFinalShapeBeforeThePlanIsOut) {
   std::vector<uint8_t> cb(static_cast<size_t>(c.getEncodedSize()));
   c.encode(cb.data(), 0, static_cast<int>(cb.size()));
   r.d->handle_command_bytes(cb.data(), cb.size());
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));
-  const pinarray::array_state_t cleared = sub.last();
+  clock.advance(10 * kMs);
+  ASSERT_TRUE(testing_pa::wait_sim_wire_done(*r.d->sim()));
+  const pinarray::array_state_t cleared = array_after(20 * kMs);
   for (int i = 0; i < 16; ++i) {
     EXPECT_FLOAT_EQ(cleared.predicted[i], static_cast<float>(r.cfg.level)) << "cell " << i;
     EXPECT_EQ(cleared.target[i], cleared.predicted[i]) << "cell " << i;

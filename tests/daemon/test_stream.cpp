@@ -18,6 +18,7 @@
 #include <vector>      // std::vector
 
 #include "daemon.hpp"                  // Daemon
+#include "manual_clock.hpp"            // testing_pa::ManualClock
 #include "pinarray/array_state_t.hpp"  // pinarray::array_state_t
 #include "pinarray/command_t.hpp"      // pinarray::command_t
 #include "pinarray/status_t.hpp"       // pinarray::status_t
@@ -34,11 +35,17 @@ struct SentFrame {
   int64_t t_ns;
 };
 
-// A daemon on the sim bus with every frame it hands to the bus recorded.
+constexpr int64_t kMs = 1000000;
+
+// A daemon on the sim bus and a manual clock, every frame it hands to the bus recorded. The
+// daemon's timing (slots, stream timeout, status and array periods) is on the manual clock, so
+// each check is exact; the simulated wire and LCM keep real time, which only delivers.
 struct Rig {
   Config cfg;
+  testing_pa::ManualClock clock;
   std::unique_ptr<Daemon> d;
   std::atomic<bool> stop{false};
+  std::atomic<bool> finished{false};
   std::thread loop;
   std::mutex mu;
   std::vector<SentFrame> sent;
@@ -54,23 +61,31 @@ struct Rig {
     cfg.sim_tau_s = 0.005;
     cfg.stream_timeout_s = stream_timeout_s;
     EXPECT_EQ(finish_config(&cfg), "");
-    d = std::make_unique<Daemon>(cfg);
+    d = std::make_unique<Daemon>(cfg, clock);
     d->set_extra_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) {
       std::lock_guard<std::mutex> lk(mu);
       sent.push_back({f, id, t});
     });
     EXPECT_EQ(d->start(), "");
-    loop = std::thread([this] { d->run(stop); });
-    // The geometry frames go first.
-    EXPECT_TRUE(wait_for([&] { return d->scheduler().counters().queue_depth == 0; }, 3000));
+    loop = std::thread([this] {
+      d->run(stop);
+      finished = true;
+    });
+    advance_ms(100);  // the geometry frames go first
+    EXPECT_TRUE(drained());
   }
   ~Rig() {
     stop = true;
-    if (loop.joinable()) loop.join();
+    while (!finished) clock.advance(25 * kMs);  // run() looks at stop at least every 20 ms
+    loop.join();
   }
-  static bool wait_for(const std::function<bool()>& ok, int ms) {
-    for (int i = 0; i < ms; ++i) {
+  void advance_ms(int ms) { clock.advance(ms * kMs); }
+  bool wire_done() { return testing_pa::wait_sim_wire_done(*d->sim()); }
+  // Step the clock until ok() holds (LCM delivers in real time: a millisecond's sleep a step).
+  bool advance_until(const std::function<bool()>& ok, int max_steps = 5000) {
+    for (int i = 0; i < max_steps; ++i) {
       if (ok()) return true;
+      advance_ms(5);
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
     return ok();
@@ -139,8 +154,8 @@ TEST(Stream, PartsAppendInOrderAsOnePlan) {
   r.send(part(11, 0, terms(3), true));
   r.send(part(11, 3, terms(2, 3), true));
   r.send(part(11, 5, terms(1, 5), false));
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(11).size() >= 7 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  r.advance_ms(100);  // seven frames at 2 ms
+  EXPECT_TRUE(r.drained());
   // CLEAR once, then the six items in order: the frames of the same plan sent whole.
   expect_frames(r.of_plan(11), whole(terms(6), pinarray::plan_t::DISPLAY_PROGRESSIVE, true));
   const DaemonCounters c = r.d->counters();
@@ -161,6 +176,7 @@ TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
   pinarray::plan_t p0 = part(21, 0, terms(2), true);
   p0.t_msg_s = 0.02;  // slow: the checks below happen while it is going out
   r.send(p0);
+  r.clock.settle();  // its first frame went; time stands still during the checks below
   const int64_t depth = r.d->scheduler().counters().queue_depth;
   auto cont = [&](int64_t id, int first, int n, bool more) {
     pinarray::plan_t p = part(id, first, terms(n, first), more);
@@ -193,15 +209,15 @@ TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
       << r.d->counters().last_reject_reason;
   EXPECT_EQ(r.d->counters().plans_rejected, 7);
   EXPECT_EQ(r.d->counters().stream_parts, 0);
-  EXPECT_LE(r.d->scheduler().counters().queue_depth, depth) << "nothing was appended";
+  EXPECT_EQ(r.d->scheduler().counters().queue_depth, depth) << "nothing was appended";
   // The right part still continues the stream; after the last part nothing more is taken.
   r.send(cont(21, 2, 1, false));
   EXPECT_EQ(r.d->counters().stream_parts, 1);
   r.send(cont(21, 3, 1, false));
   EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"), std::string::npos);
   EXPECT_EQ(r.d->counters().plans_rejected, 8);
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(21).size() >= 4 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  r.advance_ms(200);  // four frames at 20 ms
+  EXPECT_TRUE(r.drained());
   expect_frames(r.of_plan(21), whole(terms(3), pinarray::plan_t::DISPLAY_PROGRESSIVE, true));
 }
 
@@ -211,13 +227,13 @@ TEST(Stream, LatchedStreamLatchesOnceAfterTheLastPart) {
   r.send(part(31, 0, terms(2), true, L, false));
   r.send(part(31, 2, terms(2, 2), true, L, false));
   // Everything so far is out: CLEAR(hold) and four terms, no LATCH yet.
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(31).size() >= 5 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  r.advance_ms(100);
+  EXPECT_TRUE(r.drained());
   EXPECT_EQ(r.of_plan(31).size(), 5u);
   EXPECT_EQ(count_kind(r.of_plan(31), PA_K_CTL_LATCH), 0);
   r.send(part(31, 4, terms(1, 4), false, L, false));
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(31).size() >= 7 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  r.advance_ms(100);
+  EXPECT_TRUE(r.drained());
   expect_frames(r.of_plan(31), whole(terms(5), L, false));  // CLEAR(1), 5 terms, one LATCH
   EXPECT_EQ(count_kind(r.of_plan(31), PA_K_CTL_LATCH), 1);
   EXPECT_EQ(count_kind(r.of_plan(31), PA_K_CTL_CLEAR), 1);
@@ -228,16 +244,16 @@ TEST(Stream, StalledStreamIsClosedAfterTheTimeout) {
   Rig r(4, 0.3);
   const int8_t L = pinarray::plan_t::DISPLAY_LATCHED;
   r.send(part(41, 0, terms(3), true, L, false));
-  const int64_t t_part = mono_ns();
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(41).size() >= 4; }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));
-  if (mono_ns() - t_part < 250000000) {  // (a host too busy to get here in time proves nothing)
-    EXPECT_EQ(r.d->counters().streams_timed_out, 0) << "not before the timeout";
-  }
+  const int64_t t_part = r.clock.mono_ns();
+  r.clock.run_until(t_part + 299 * kMs);
+  EXPECT_EQ(r.d->counters().streams_timed_out, 0) << "not before the timeout";
+  EXPECT_EQ(r.of_plan(41).size(), 4u);
   EXPECT_EQ(count_kind(r.of_plan(41), PA_K_CTL_LATCH), 0);
-  ASSERT_TRUE(Rig::wait_for([&] { return r.d->counters().streams_timed_out == 1; }, 2000));
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(41).size() >= 5 && r.drained(); }, 2000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  // The status loop looks every 10 ms (status_hz 100): closed within that of the timeout.
+  r.clock.run_until(t_part + 310 * kMs);
+  EXPECT_EQ(r.d->counters().streams_timed_out, 1) << "closed 0.3 s after the last part";
+  r.advance_ms(20);
+  EXPECT_TRUE(r.drained());
   // Closed as if the last part had come: LATCH once, then nothing more is taken.
   expect_frames(r.of_plan(41), whole(terms(3), L, false));
   r.send(part(41, 3, terms(1, 3), false, L, false));
@@ -249,7 +265,10 @@ TEST(Stream, StalledStreamIsClosedAfterTheTimeout) {
   r.send(part(42, 1, terms(1, 1), false));
   EXPECT_NE(r.d->counters().last_reject_reason.find("the open stream is plan 43"),
             std::string::npos);
-  ASSERT_TRUE(Rig::wait_for([&] { return r.d->counters().streams_timed_out == 2; }, 2000));
+  r.advance_ms(290);
+  EXPECT_EQ(r.d->counters().streams_timed_out, 1);
+  r.advance_ms(20);
+  EXPECT_EQ(r.d->counters().streams_timed_out, 2);
   EXPECT_EQ(count_kind(r.of_plan(43), PA_K_CTL_LATCH), 0);
 }
 
@@ -272,27 +291,23 @@ TEST(Stream, UnderrunIsCountedAndTheNextFrameKeepsThePeriod) {
     while (!done) lc.handleTimeout(10);
   });
   r.send(part(51, 0, terms(2), true));
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(51).size() >= 3; }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(30));  // 15 periods with nothing to send
+  r.advance_ms(36);  // CLEAR and two terms (6 ms), then 15 periods with nothing to send
+  ASSERT_EQ(r.of_plan(51).size(), 3u);
   EXPECT_EQ(r.d->scheduler().counters().stream_underruns, 0) << "counted when the part comes";
-  const int64_t t_part = mono_ns();
+  const int64_t t_part = r.clock.mono_ns();
   r.send(part(51, 2, terms(4, 2), false));
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(51).size() >= 7 && r.drained(); }, 3000));
+  r.advance_ms(30);
   const std::vector<SentFrame> v = r.of_plan(51);
   EXPECT_EQ(r.d->scheduler().counters().stream_underruns, 1);
-  const int64_t t_msg = 2000000;
-  EXPECT_GE(v[3].t_ns, t_part) << "the appended part's first frame went after it came";
-  // No burst to make up for the gap: the four appended frames go on a fresh T_msg grid (a burst
-  // would hand them to the bus back to back, in well under one period).
+  const int64_t t_msg = 2 * kMs;
   ASSERT_EQ(v.size(), 7u);
-  EXPECT_GE(v[6].t_ns - v[3].t_ns, 2 * t_msg) << "the appended frames kept T_msg apart";
-  ASSERT_TRUE(Rig::wait_for(
-      [&] {
-        std::lock_guard<std::mutex> lk(sub.mu);
-        return sub.any && sub.last.stream_underruns == 1;
-      },
-      2000))
-      << "status_t.stream_underruns";
+  EXPECT_EQ(v[3].t_ns, t_part) << "the overdue frame goes when its part comes";
+  // No burst to make up for the gap: the appended frames go on a fresh T_msg grid.
+  for (size_t k = 4; k < v.size(); ++k) EXPECT_EQ(v[k].t_ns - v[k - 1].t_ns, t_msg) << k;
+  ASSERT_TRUE(r.advance_until([&] {
+    std::lock_guard<std::mutex> lk(sub.mu);
+    return sub.any && sub.last.stream_underruns == 1;
+  })) << "status_t.stream_underruns";
   done = true;
   rx.join();
 }
@@ -317,18 +332,26 @@ TEST(Stream, PredictionAndRestartCoverTheAppendedParts) {
   std::thread rx([&] {
     while (!done) lc.handleTimeout(10);
   });
+  // The newest array_state_t published after every frame so far reached the modules.
+  auto settled_array = [&]() {
+    EXPECT_TRUE(r.wire_done());
+    const int64_t after = r.clock.real_ns() / 1000;
+    EXPECT_TRUE(r.advance_until([&] { return sub.get().utime > after; }));
+    return sub.get();
+  };
   pinarray::plan_t p0 = part(61, 0, terms(3), true);
   r.send(p0);
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(61).size() >= 4 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));  // settled, array_state published
-  const pinarray::array_state_t early = sub.get();
+  r.advance_ms(20);
+  ASSERT_TRUE(r.drained());
+  ASSERT_EQ(r.of_plan(61).size(), 4u);
+  const pinarray::array_state_t early = settled_array();
   ASSERT_EQ(early.n, 16);
   pinarray::plan_t p1 = part(61, 3, terms(4, 3), false);
   r.send(p1);
-  std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(61).size() >= 8 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));
-  const pinarray::array_state_t late = sub.get();
+  r.advance_ms(20);
+  ASSERT_TRUE(r.drained());
+  ASSERT_EQ(r.of_plan(61).size(), 8u);
+  const pinarray::array_state_t late = settled_array();
   int differs = 0;
   for (int i = 0; i < 16; ++i) {
     EXPECT_EQ(early.target[i], early.predicted[i]) << "after part 0, cell " << i;
@@ -338,12 +361,12 @@ TEST(Stream, PredictionAndRestartCoverTheAppendedParts) {
   EXPECT_GT(differs, 0) << "the appended terms changed the predicted shape";
   // After a bus recovery the whole stream goes out again, appended frames included.
   r.d->scheduler().restart_shape();
-  ASSERT_TRUE(Rig::wait_for([&] { return r.of_plan(61).size() >= 16 && r.drained(); }, 3000));
-  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  r.advance_ms(40);
+  ASSERT_TRUE(r.drained());
   const std::vector<SentFrame> v = r.of_plan(61);
   ASSERT_EQ(v.size(), 16u);
   for (size_t i = 0; i < 8; ++i) EXPECT_TRUE(testing_pa::same(v[i].f, v[i + 8].f)) << i;
-  const pinarray::array_state_t again = sub.get();
+  const pinarray::array_state_t again = settled_array();
   for (int i = 0; i < 16; ++i) EXPECT_EQ(again.target[i], late.predicted[i]) << "cell " << i;
   done = true;
   rx.join();
@@ -393,7 +416,7 @@ TEST(Stream, RandomPartSequencesNeverCrashAndSendOnlyExactFrames) {
       next[id] = first + n;
       appended += first > 0;
     }
-    if (k % 50 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(5));  // frames go
+    if (k % 50 == 0) r.advance_ms(5);  // frames go
     if (rng() % 200 == 0) {
       pinarray::command_t c{};
       c.utime = 0;
@@ -416,10 +439,11 @@ TEST(Stream, RandomPartSequencesNeverCrashAndSendOnlyExactFrames) {
   EXPECT_GT(appended, kParts / 20);
   // Still alive: a last whole plan goes out in full.
   r.send(part(9, 0, terms(3), false));
-  EXPECT_TRUE(Rig::wait_for([&] { return r.of_plan(9).size() >= 3; }, 5000));
+  r.advance_ms(50);
+  EXPECT_EQ(r.of_plan(9).size(), 4u);  // CLEAR and three terms
   std::lock_guard<std::mutex> lk(r.mu);
   std::printf("%zu frames sent\n", r.sent.size());
-  ASSERT_GT(r.sent.size(), 40u);  // ~160 on an idle host: the sleeps let the queue drain
+  ASSERT_GT(r.sent.size(), 40u);  // the steps of the clock let the queue drain
   for (const SentFrame& s : r.sent) {
     pa_msg m;
     ASSERT_EQ(PA_OK, pa_decode(&s.f, &m));
