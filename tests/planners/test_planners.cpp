@@ -1,8 +1,8 @@
 // Planner tests: the paper's Fig. 5 counts, exact frames, bit-exact prediction through the module
 // core, atom models against pa_eval, codes, the wave stream, bad input and the LCM service.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
+#include <time.h>         // clock_gettime, CLOCK_PROCESS_CPUTIME_ID
 
-#include <chrono>  // std::chrono::steady_clock
 #include <cmath>   // std::abs
 #include <cstdio>  // std::fopen
 #include <random>  // std::mt19937
@@ -630,31 +630,35 @@ TEST(Stream, OnFrameSeesEveryFrameOfTheGreedyMethodsInOrder) {
 
 TEST(Stream, At64x64TheFirstFrameComesEarlyInThePlan) {
   // The point of streaming: a greedy plan's first frame exists long before the plan is done
-  // (mp2d plans 200 terms at 64x64 in tens of ms; its first is ready within ~0.2 ms).
+  // (mp2d plans 200 terms at 64x64 in tens of ms; its first is ready within ~0.2 ms). Measured
+  // in this process's CPU time, not the wall clock: the work done before the first frame
+  // against the whole plan's, which other load on the host does not change.
+  auto cpu_ns = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+  };
   for (pp::Method m : {pp::Method::Mp, pp::Method::Mp2d}) {
     pp::Options o;
     o.max_terms = 200;
-    using clk = std::chrono::steady_clock;
-    clk::time_point first{};
+    int64_t first = 0;
     int n = 0;
     o.on_frame = [&](const pa_msg&) {
-      if (n++ == 0) first = clk::now();
+      if (n++ == 0) first = cpu_ns();
     };
     // As in a running service: the dictionary tables and FFT plans for the array size are
     // built by the first plan of that size in the process (milliseconds for mp), not per plan.
     (void)pp::plan(shape("random", 64, 64), m, terms(2));
-    const auto t0 = clk::now();
+    const int64_t t0 = cpu_ns();
     const auto p = pp::plan(shape("random", 64, 64), m, o);
-    const auto t1 = clk::now();
+    const int64_t t1 = cpu_ns();
     ASSERT_EQ(static_cast<size_t>(n), p.items.size());
     ASSERT_GE(n, 150) << pp::method_name(m);
-    EXPECT_LT((first - t0).count() * 10, (t1 - t0).count())
-        << pp::method_name(m) << ": first frame after "
-        << std::chrono::duration<double, std::milli>(first - t0).count() << " ms of "
-        << std::chrono::duration<double, std::milli>(t1 - t0).count() << " ms";
-    std::printf("%s 64x64: first frame after %.3f ms of a %.1f ms plan\n", pp::method_name(m),
-                std::chrono::duration<double, std::milli>(first - t0).count(),
-                std::chrono::duration<double, std::milli>(t1 - t0).count());
+    EXPECT_LT((first - t0) * 10, t1 - t0)
+        << pp::method_name(m) << ": first frame after " << (first - t0) * 1e-6 << " ms of "
+        << (t1 - t0) * 1e-6 << " ms CPU";
+    std::printf("%s 64x64: first frame after %.3f ms of a %.1f ms plan (process CPU time)\n",
+                pp::method_name(m), (first - t0) * 1e-6, (t1 - t0) * 1e-6);
   }
 }
 
