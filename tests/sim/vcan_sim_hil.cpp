@@ -2,12 +2,6 @@
 // answer a raw host, follow the real pinarrayd, and show the delay experiments' timing.
 #include <gtest/gtest.h>  // TEST, GTEST_SKIP, EXPECT_*
 
-#include <linux/can.h>      // CAN_RAW
-#include <linux/can/raw.h>  // CAN_RAW_FILTER
-#include <net/if.h>         // if_nametoindex
-#include <sys/socket.h>     // socket
-#include <unistd.h>         // getpid, close
-
 #include <atomic>  // std::atomic
 #include <chrono>  // std::chrono
 #include <cmath>   // std::abs
@@ -24,18 +18,14 @@
 #include "pinarray/plan_t.hpp"              // pinarray::plan_t
 #include "pinarray/sim/array.hpp"           // SimArray
 #include "pinarray/sim/socketcan_port.hpp"  // SocketCanPort, attach, hil_step
+#include "vcan_rig.hpp"                     // vcan::Daemon, vcan::unavailable
 
 using namespace pinarray::sim;
 using Clock = std::chrono::steady_clock;
 
+using vcan::unavailable;
+
 namespace {
-std::string unavailable() {
-  const int fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  if (fd < 0) return "no AF_CAN in this kernel (runs in the vcan VM: tests/vcan/run.sh)";
-  close(fd);
-  if (if_nametoindex("vcan0") == 0) return "no vcan0";
-  return "";
-}
 
 // N simulated modules on vcan0, stepped in real time by a thread (1 ms steps).
 class HilArray {
@@ -91,29 +81,16 @@ pa_frame enc(pa_msg m) {
   return f;
 }
 
-// The real daemon on vcan0 with its own LCM port.
-class Daemon {
- public:
-  explicit Daemon(int rows, int cols) {
-    url_ = "udpm://239.255.76.67:" + std::to_string(30000 + getpid() % 20000) + "?ttl=0";
-    const std::vector<std::string> args{"--bus",         "socketcan",
-                                        "--interface",   "vcan0",
-                                        "--lcm-url",     url_,
-                                        "--rows",        std::to_string(rows),
-                                        "--cols",        std::to_string(cols),
-                                        "--no-realtime", "--t-msg",
-                                        "0.005"};
-    proc_ = std::make_unique<pinarray::DaemonProcess>(PINARRAYD_BIN, args);
-    lcm_ = std::make_unique<lcm::LCM>(url_);
-  }
-  void publish(const pinarray::plan_t& p) { lcm_->publish("PINARRAY_PLAN", &p); }
-  bool alive() { return proc_->alive(); }
-
- private:
-  std::string url_;
-  std::unique_ptr<pinarray::DaemonProcess> proc_;  // SIGTERM and wait when destroyed
-  std::unique_ptr<lcm::LCM> lcm_;
-};
+// The real daemon on vcan0 (the AF_CAN tests' rig): its own LCM port, 2 x 2 or 1 x N, 5 ms.
+std::unique_ptr<vcan::Daemon> daemon_on_vcan(int rows, int cols) {
+  auto d = std::make_unique<vcan::Daemon>(
+      std::vector<std::string>{"--rows", std::to_string(rows), "--cols", std::to_string(cols),
+                               "--no-realtime", "--t-msg", "0.005"});
+  // Its first status: subscribed to plans (a plan published before that would be lost). A hang
+  // guard: a daemon starts in well under a second, also in the TCG VM.
+  EXPECT_TRUE(d->wait_status(30)) << "pinarrayd on vcan0 published no status";
+  return d;
+}
 
 pinarray::plan_t plan_of(const std::vector<pa_msg>& items, int64_t id) {
   pinarray::plan_t p{};
@@ -189,15 +166,25 @@ TEST(VcanSimHil, DaemonPlanDrivesTheSimulatedModules) {
   const std::string why = unavailable();
   if (!why.empty()) GTEST_SKIP() << why;
   HilArray hil(2, 2, true);
-  Daemon d(2, 2);
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // homing, daemon start
-  ASSERT_TRUE(d.alive());
+  const auto d = daemon_on_vcan(2, 2);
+  ASSERT_TRUE(d->alive());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // homing
   pa_msg t{};
   t.kind = PA_K_T_DCT1D;
   t.replace = 1;
   t.f[PA_T_DCT1D_A] = 4096;  // a_0: every module +0.25 stroke
-  d.publish(plan_of({t}, 1));
-  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  d->publish(plan_of({t}, 1));
+  // Until every module is there (~0.2 s; at most 15 s, a hang guard), then each is checked.
+  const auto until = Clock::now() + std::chrono::seconds(15);
+  for (bool there = false; !there && Clock::now() < until;) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    hil.with([&](SimArray& a) {
+      there = true;
+      for (int n = 0; n < a.size(); ++n)
+        there = there && a.module(n).target_hu() == 32768 + 16384 &&
+                std::abs(a.module(n).actuator().position_mm() - 52.5) < 0.5;
+    });
+  }
   hil.with([](SimArray& a) {
     for (int n = 0; n < a.size(); ++n) {
       EXPECT_EQ(a.module(n).target_hu(), 32768 + 16384) << n;
@@ -218,8 +205,7 @@ TEST(VcanSimHil, BinaryRefreshDelayThroughTheDaemon) {
     a.watch = {0, N - 1};
     a.on_target = [&](int n, int64_t t, uint16_t) { ev[n == 0 ? 0 : 1].push_back(t); };
   });
-  Daemon d(1, N);
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  const auto d = daemon_on_vcan(1, N);
   for (int method = 0; method < 2; ++method) {
     std::vector<pa_msg> items;
     for (int c = 0; c < 20; ++c) {
@@ -244,7 +230,7 @@ TEST(VcanSimHil, BinaryRefreshDelayThroughTheDaemon) {
       ev[0].clear();
       ev[1].clear();
     });
-    d.publish(plan_of(items, 10 + method));
+    d->publish(plan_of(items, 10 + method));
     // 20 x N frames at T_msg (or slower where the machine is slow): wait for all of them.
     const auto deadline = Clock::now() + std::chrono::seconds(15);
     for (bool done = false; !done && Clock::now() < deadline;) {

@@ -43,8 +43,11 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
   have_status_.assign(static_cast<size_t>(buses), false);
   for (int b = 0; b < buses; ++b) {
     bus_of_prefix_[prefix(b)] = b;
-    lcm_->subscribe(prefix(b) + "STATUS", &Fleet::on_status, this);
-    lcm_->subscribe(prefix(b) + "FEEDBACK", &Fleet::on_feedback, this);
+    // Deep queues: LCM keeps 30 messages a subscription by default and drops the rest while
+    // this thread is not dispatching (38 daemons on 2 cores can keep it off the CPU for a
+    // second). Samples carry the daemon's receive time, so a late dispatch loses nothing.
+    lcm_->subscribe(prefix(b) + "STATUS", &Fleet::on_status, this)->setQueueCapacity(1024);
+    lcm_->subscribe(prefix(b) + "FEEDBACK", &Fleet::on_feedback, this)->setQueueCapacity(1 << 16);
   }
   char tmsg[32];
   std::snprintf(tmsg, sizeof tmsg, "%.6f", o_.t_msg_s);
