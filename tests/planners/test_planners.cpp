@@ -633,32 +633,31 @@ TEST(Stream, At64x64TheFirstFrameComesEarlyInThePlan) {
   // (mp2d plans 200 terms at 64x64 in tens of ms; its first is ready within ~0.2 ms). Measured
   // in this process's CPU time, not the wall clock: the work done before the first frame
   // against the whole plan's, which other load on the host does not change.
-  auto cpu_ns = [] {
+  auto cpu_ms = [] {
     timespec ts{};
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+    return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
   };
   for (pp::Method m : {pp::Method::Mp, pp::Method::Mp2d}) {
     pp::Options o;
     o.max_terms = 200;
-    int64_t first = 0;
+    double first = 0;
     int n = 0;
     o.on_frame = [&](const pa_msg&) {
-      if (n++ == 0) first = cpu_ns();
+      if (n++ == 0) first = cpu_ms();
     };
     // As in a running service: the dictionary tables and FFT plans for the array size are
     // built by the first plan of that size in the process (milliseconds for mp), not per plan.
     (void)pp::plan(shape("random", 64, 64), m, terms(2));
-    const int64_t t0 = cpu_ns();
+    const double t0 = cpu_ms();
     const auto p = pp::plan(shape("random", 64, 64), m, o);
-    const int64_t t1 = cpu_ns();
+    const double t1 = cpu_ms();
     ASSERT_EQ(static_cast<size_t>(n), p.items.size());
     ASSERT_GE(n, 150) << pp::method_name(m);
-    EXPECT_LT((first - t0) * 10, t1 - t0)
-        << pp::method_name(m) << ": first frame after " << (first - t0) * 1e-6 << " ms of "
-        << (t1 - t0) * 1e-6 << " ms CPU";
+    EXPECT_LT((first - t0) * 10, t1 - t0) << pp::method_name(m) << ": first frame after "
+                                          << first - t0 << " ms of " << t1 - t0 << " ms CPU";
     std::printf("%s 64x64: first frame after %.3f ms of a %.1f ms plan (process CPU time)\n",
-                pp::method_name(m), (first - t0) * 1e-6, (t1 - t0) * 1e-6);
+                pp::method_name(m), first - t0, t1 - t0);
   }
 }
 
