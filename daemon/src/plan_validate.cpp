@@ -2,6 +2,7 @@
 #include "plan_validate.hpp"
 
 #include <cmath>    // std::isfinite, std::lround, std::fabs
+#include <cstdio>   // std::snprintf
 #include <cstring>  // std::memcmp
 #include <string>   // std::to_string
 
@@ -66,7 +67,7 @@ std::string check_plan_wire(const void* buf, size_t n) {
   if (static_cast<uint64_t>(be(b, 8)) != static_cast<uint64_t>(pinarray::plan_t::getHash())) {
     return "plan: wrong type fingerprint (not a pinarray.plan_t, or another version)";
   }
-  pos = 8 + 8 + 4 + 8;  // fingerprint, utime, version, plan_id
+  pos = 8 + 8 + 4 + 4 + 8;  // fingerprint, utime, version, layout_hash, plan_id
   if (!need(4)) return "plan: truncated before source";
   const int64_t slen = be(b + pos, 4);
   pos += 4;
@@ -92,7 +93,7 @@ std::string check_plan_wire(const void* buf, size_t n) {
 
 std::string check_command_wire(const void* buf, size_t n) {
   const uint8_t* b = static_cast<const uint8_t*>(buf);
-  constexpr size_t kWire = 8 + 8 + 4 + 1 + 2 + 8;
+  constexpr size_t kWire = 8 + 8 + 4 + 4 + 1 + 2 + 8;  // ..., version, layout_hash, ...
   if (n != kWire)
     return "command: " + std::to_string(n) + " bytes, expected " + std::to_string(kWire);
   if (static_cast<uint64_t>(be(b, 8)) != static_cast<uint64_t>(pinarray::command_t::getHash())) {
@@ -212,6 +213,16 @@ bool item_to_frame(const pinarray::plan_item_t& it, size_t idx, const Layout* la
   return true;
 }
 
+// "0x1234abcd, this daemon's is 0x69be40f8 (...)": both hashes, and what to do about it.
+std::string layout_skew(int32_t sender_hash) {
+  char buf[200];
+  std::snprintf(buf, sizeof buf,
+                "0x%08x, this daemon's is 0x%08x (PA_LAYOUT_HASH): sender and daemon were built "
+                "from different protocol.h; rebuild one of them",
+                static_cast<uint32_t>(sender_hash), static_cast<uint32_t>(PA_LAYOUT_HASH));
+  return buf;
+}
+
 pa_frame control_frame(uint8_t kind, int32_t f0 = 0) {
   pa_msg m{};
   m.kind = kind;
@@ -228,6 +239,10 @@ PlanResult validate_plan(const pinarray::plan_t& p, const Layout& layout) {
   if (p.version != pinarray::plan_t::VERSION) {
     r.reason = "plan version " + std::to_string(p.version) + ", expected " +
                std::to_string(pinarray::plan_t::VERSION);
+    return r;
+  }
+  if (static_cast<uint32_t>(p.layout_hash) != PA_LAYOUT_HASH) {
+    r.reason = "plan made for frame layout " + layout_skew(p.layout_hash);
     return r;
   }
   if (p.display != pinarray::plan_t::DISPLAY_PROGRESSIVE &&
@@ -380,6 +395,11 @@ CommandResult validate_command(const pinarray::command_t& c, const Layout& layou
   if (c.version != command_t::VERSION) {
     r.reason = "command version " + std::to_string(c.version) + ", expected " +
                std::to_string(command_t::VERSION);
+    return r;
+  }
+  // An e-stop is taken whatever layout its sender was built with: stopping is never refused.
+  if (c.command != command_t::ESTOP && static_cast<uint32_t>(c.layout_hash) != PA_LAYOUT_HASH) {
+    r.reason = "command made for frame layout " + layout_skew(c.layout_hash);
     return r;
   }
   if (c.node < 0 || c.node > static_cast<int>(PA_NODE_MAX) ||

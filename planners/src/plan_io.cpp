@@ -8,6 +8,7 @@
 #include <utility>    // std::move
 
 #include "pinarray/planners/quantize.hpp"  // check_frame
+#include "pinarray/protocol.h"             // PA_LAYOUT_HASH
 
 namespace pinarray::planners {
 
@@ -23,6 +24,7 @@ static pinarray::plan_t header(int64_t plan_id, int8_t display, const std::strin
   pinarray::plan_t m;
   m.utime = now_us();
   m.version = pinarray::plan_t::VERSION;
+  m.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   m.first_item = 0;  // a whole plan, not a streamed part
   m.more = false;
   m.plan_id = plan_id;

@@ -37,6 +37,12 @@ def layout_hash(layout=LAYOUT):
     return _hash.layout_hash(layout)
 
 
+def lcm_layout_hash(layout=LAYOUT):
+    """PA_LAYOUT_HASH as plan_t.layout_hash / command_t.layout_hash carry it (int32 bits)."""
+    h = layout.layout_hash & 0xFFFFFFFF
+    return h - (1 << 32) if h >= (1 << 31) else h
+
+
 def firmware_matches(heartbeat_fields, layout=LAYOUT):
     return _hash.firmware_matches(layout, heartbeat_fields)
 

@@ -18,7 +18,7 @@ daemon = subprocess.Popen([pinarrayd, "--bus", "sim", "--rows", "4", "--cols", "
 failed = []
 try:
     runs = [("rbf", "progressive", []), ("dct2d", "latched", []), ("sequential", "progressive", []),
-            ("rbf", "progressive", ["--bad"])]
+            ("rbf", "progressive", ["--bad"]), ("rbf", "progressive", ["--skew"])]
     for i, (shape, display, extra) in enumerate(runs):
         cmd = [sys.executable, send_plan, "--lcm-url", url, "--prefix", prefix, "--shape", shape,
                "--display", display, "--plan-id", str(100 + i), "--timeout", "8"] + (extra or ["--check"])
@@ -40,6 +40,8 @@ if rc != 0:
     failed.append("daemon exit code %d" % rc)
 if "rejected: item 0 (T_RBF): A = 40000" not in err:
     failed.append("the bad plan's rejection was not logged")
+if "rejected: plan made for frame layout 0x" not in err:
+    failed.append("the skewed plan's rejection (layout hash) was not logged")
 if failed:
     print("FAILED: " + "; ".join(failed))
     sys.exit(1)

@@ -132,7 +132,8 @@ TEST(FuzzPlanPath, MillionInputsNoCrashAndExactFrames) {
       }
     } else {
       pinarray::command_t c{};
-      c.version = rng() % 8 ? 1 : static_cast<int32_t>(rng());
+      c.version = rng() % 8 ? pinarray::command_t::VERSION : static_cast<int32_t>(rng());
+      c.layout_hash = static_cast<int32_t>(rng() % 8 ? PA_LAYOUT_HASH : rng());
       c.command = static_cast<int8_t>(rng() % 12);
       c.node = static_cast<int16_t>(rng() % 4 ? rng() % 18 : rng());
       const double ps[] = {0, 0.01, 0.5, 2.55, 2.56, -1, NAN, INFINITY, 0.123};

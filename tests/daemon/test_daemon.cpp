@@ -186,6 +186,7 @@ TEST(Daemon, PredictionIsTheFinalShapeBeforeThePlanIsOut) {
   // A command sent after the plan lands in the prediction too: CLEAR -> the zero level.
   pinarray::command_t c{};
   c.version = pinarray::command_t::VERSION;
+  c.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   c.command = pinarray::command_t::CLEAR;
   std::vector<uint8_t> cb(static_cast<size_t>(c.getEncodedSize()));
   c.encode(cb.data(), 0, static_cast<int>(cb.size()));

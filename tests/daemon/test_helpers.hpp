@@ -40,6 +40,7 @@ inline pinarray::plan_t plan(std::vector<pinarray::plan_item_t> items, int8_t di
   pinarray::plan_t p;
   p.utime = 0;
   p.version = pinarray::plan_t::VERSION;
+  p.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   p.first_item = 0;  // a whole plan, not a streamed part
   p.more = false;
   p.plan_id = id;

@@ -421,6 +421,7 @@ TEST(Stream, RandomPartSequencesNeverCrashAndSendOnlyExactFrames) {
       pinarray::command_t c{};
       c.utime = 0;
       c.version = pinarray::command_t::VERSION;
+      c.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
       c.command = pinarray::command_t::CANCEL;
       c.node = 0;
       c.period_s = 0;

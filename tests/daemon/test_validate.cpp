@@ -1,7 +1,10 @@
 // Plan and command validation: exact frames for good plans, a reason for every bad one.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
 
-#include <cmath>  // NAN, INFINITY
+#include <cmath>   // NAN, INFINITY
+#include <cstdio>  // std::snprintf
+#include <string>  // std::string
+#include <vector>  // std::vector
 
 #include "pinarray/command_t.hpp"  // pinarray::command_t
 #include "plan_validate.hpp"       // validate_plan, plan_from_bytes
@@ -120,12 +123,12 @@ TEST(Validate, WireChecksCatchWhatTheGeneratedDecoderTrusts) {
   huge[at] = 0xFF;  // negative
   EXPECT_NE(plan_from_bytes(huge.data(), huge.size(), kL).reason.find("negative"),
             std::string::npos);
-  // The source string length is after fingerprint, utime, version, plan_id (28 bytes).
+  // The source string length is after fingerprint, utime, version, layout_hash, plan_id (32).
   std::vector<uint8_t> s = b;
-  s[28] = 0x80;
+  s[32] = 0x80;
   EXPECT_FALSE(plan_from_bytes(s.data(), s.size(), kL).ok);
   s = b;
-  s[28] = s[29] = s[30] = s[31] = 0;  // zero length: the decoder would assign(len - 1)
+  s[32] = s[33] = s[34] = s[35] = 0;  // zero length: the decoder would assign(len - 1)
   EXPECT_NE(plan_from_bytes(s.data(), s.size(), kL).reason.find("source"), std::string::npos);
   b.push_back(0);
   EXPECT_FALSE(plan_from_bytes(b.data(), b.size(), kL).ok);
@@ -133,9 +136,44 @@ TEST(Validate, WireChecksCatchWhatTheGeneratedDecoderTrusts) {
   EXPECT_FALSE(plan_from_bytes(nullptr, 0, kL).ok);
 }
 
+// Skew: a planner (or any client) built from another protocol.h makes frames this daemon would
+// read differently. Its plans and commands are rejected with both hashes named; an e-stop is not.
+TEST(Validate, LayoutHashSkewIsRejectedNamingBothHashes) {
+  pinarray::plan_t p = plan({item(PA_K_T_DCT1D, 0, {1, 1})});
+  ASSERT_TRUE(validate_plan(p, kL).ok);
+  p.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH ^ 0x00010000u);
+  for (const PlanResult& r : {validate_plan(p, kL), [&] {
+                                const std::vector<uint8_t> b = testing_pa::bytes(p);
+                                return plan_from_bytes(b.data(), b.size(), kL);
+                              }()}) {
+    EXPECT_FALSE(r.ok);
+    char theirs[16], ours[16];
+    std::snprintf(theirs, sizeof theirs, "0x%08x", PA_LAYOUT_HASH ^ 0x00010000u);
+    std::snprintf(ours, sizeof ours, "0x%08x", PA_LAYOUT_HASH);
+    EXPECT_NE(r.reason.find(theirs), std::string::npos) << r.reason;
+    EXPECT_NE(r.reason.find(ours), std::string::npos) << r.reason;
+    EXPECT_NE(r.reason.find("frame layout"), std::string::npos) << r.reason;
+  }
+  p.layout_hash = 0;  // a client that never set it
+  EXPECT_NE(validate_plan(p, kL).reason.find("0x00000000"), std::string::npos);
+
+  pinarray::command_t c{};
+  c.version = pinarray::command_t::VERSION;
+  c.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH ^ 1u);
+  c.command = pinarray::command_t::HOME;
+  const CommandResult home = validate_command(c, kL);
+  EXPECT_FALSE(home.ok);
+  EXPECT_NE(home.reason.find("command made for frame layout"), std::string::npos) << home.reason;
+  c.command = pinarray::command_t::ESTOP;
+  const CommandResult stop = validate_command(c, kL);
+  ASSERT_TRUE(stop.ok) << "an e-stop is never refused: " << stop.reason;
+  EXPECT_EQ(stop.action, CommandAction::Estop);
+}
+
 TEST(Validate, Commands) {
   pinarray::command_t c{};
   c.version = pinarray::command_t::VERSION;
+  c.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   c.command = pinarray::command_t::FEEDBACK;
   c.node = 0;
   c.period_s = 0.5;

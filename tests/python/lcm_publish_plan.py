@@ -41,6 +41,7 @@ def main():
     plan = pinarray.plan_t()
     plan.utime = int(time.time() * 1e6)
     plan.version = pinarray.plan_t.VERSION
+    plan.layout_hash = pinarray_proto.lcm_layout_hash()
     plan.plan_id = 0x1234567890
     plan.source = "tests/python/lcm_publish_plan.py"
     plan.display = pinarray.plan_t.DISPLAY_LATCHED

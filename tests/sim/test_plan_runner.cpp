@@ -7,6 +7,7 @@
 #include "pinarray/sim/array.hpp"        // SimArray
 #include "pinarray/sim/lcm_state.hpp"    // make_array_state
 #include "pinarray/sim/plan_runner.hpp"  // schedule_plan
+#include "pinarray/protocol.h"           // PA_LAYOUT_HASH
 
 using namespace pinarray::sim;
 
@@ -22,6 +23,7 @@ pinarray::plan_item_t item(int16_t kind, int16_t node, bool replace, std::vector
 pinarray::plan_t plan(int8_t display, std::vector<pinarray::plan_item_t> items) {
   pinarray::plan_t p{};
   p.version = pinarray::plan_t::VERSION;
+  p.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   p.first_item = 0;  // a whole plan, not a streamed part
   p.more = false;
   p.display = display;

@@ -19,6 +19,7 @@
 #include "pinarray/sim/array.hpp"           // SimArray
 #include "pinarray/sim/socketcan_port.hpp"  // SocketCanPort, attach, hil_step
 #include "vcan_rig.hpp"                     // vcan::Daemon, vcan::unavailable
+#include "pinarray/protocol.h"              // PA_LAYOUT_HASH
 
 using namespace pinarray::sim;
 using Clock = std::chrono::steady_clock;
@@ -95,6 +96,7 @@ std::unique_ptr<vcan::Daemon> daemon_on_vcan(int rows, int cols) {
 pinarray::plan_t plan_of(const std::vector<pa_msg>& items, int64_t id) {
   pinarray::plan_t p{};
   p.version = pinarray::plan_t::VERSION;
+  p.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   p.first_item = 0;  // a whole plan, not a streamed part
   p.more = false;
   p.plan_id = id;

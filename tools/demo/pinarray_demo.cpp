@@ -18,6 +18,7 @@
 #include "pinarray/planners/planner.hpp"         // plan, Method, messages_to
 #include "pinarray/planners/report.hpp"          // report_json
 #include "pinarray/planners/shape.hpp"           // named_heights, normalize
+#include "pinarray/protocol.h"                   // PA_LAYOUT_HASH
 
 namespace pp = pinarray::planners;
 
@@ -37,6 +38,7 @@ struct ShapeRun {
 pinarray::plan_t to_lcm(const pp::Plan& p, int64_t id) {
   pinarray::plan_t m{};
   m.version = pinarray::plan_t::VERSION;
+  m.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   m.first_item = 0;  // a whole plan, not a streamed part
   m.more = false;
   m.plan_id = id;

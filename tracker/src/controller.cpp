@@ -1,5 +1,6 @@
 // Gaussian placement by slope inversion (closed loop) or along the path (open loop); plan_t.
 #include "pinarray/tracker/controller.hpp"
+#include "pinarray/protocol.h"  // PA_LAYOUT_HASH
 
 #include <algorithm>  // std::clamp
 #include <cmath>      // std::exp, std::lround, std::sqrt
@@ -78,6 +79,7 @@ pinarray::plan_t rbf_plan(const RbfTerm& t, int64_t plan_id, int64_t utime, int 
   pinarray::plan_t p;
   p.utime = utime;
   p.version = pinarray::plan_t::VERSION;
+  p.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   p.first_item = 0;  // a whole plan, not a streamed part
   p.more = false;
   p.plan_id = plan_id;

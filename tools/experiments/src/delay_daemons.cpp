@@ -10,6 +10,7 @@
 #include "pinarray/experiments/delay.hpp"  // DelayOptions, DelayPoint, binary_frames, wave_frame
 #include "pinarray/experiments/fleet.hpp"  // Fleet, FleetOptions
 #include "pinarray/sim/array.hpp"          // shape_for
+#include "pinarray/protocol.h"             // PA_LAYOUT_HASH
 
 namespace pinarray::experiments {
 
@@ -35,6 +36,7 @@ pinarray::plan_t make_plan(const FleetOptions& f, int64_t id, int8_t display, do
   pinarray::plan_t p{};
   p.utime = Fleet::now_us();
   p.version = pinarray::plan_t::VERSION;
+  p.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   p.first_item = 0;  // a whole plan, not a streamed part
   p.more = false;
   p.plan_id = id;

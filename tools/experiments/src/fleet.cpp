@@ -8,6 +8,7 @@
 #include <stdexcept>  // std::runtime_error
 
 #include "pinarray/command_t.hpp"  // pinarray::command_t
+#include "pinarray/protocol.h"     // PA_LAYOUT_HASH
 
 namespace pinarray::experiments {
 
@@ -109,6 +110,7 @@ void Fleet::request_feedback(int m, double period_s) {
   pinarray::command_t c{};
   c.utime = now_us();
   c.version = pinarray::command_t::VERSION;
+  c.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
   c.command = pinarray::command_t::FEEDBACK;
   c.node = static_cast<int16_t>(node);
   c.period_s = period_s;

@@ -6,6 +6,8 @@
 #include <string>     // std::to_string
 #include <vector>     // std::vector
 
+#include "pinarray/protocol.h"  // PA_LAYOUT_HASH
+
 namespace pinarray::sim {
 
 namespace {
@@ -31,6 +33,11 @@ PlanSchedule schedule_plan(SimArray& a, const pinarray::plan_t& p, int64_t t0_ns
   if (p.version != pinarray::plan_t::VERSION) {
     throw std::invalid_argument("plan version " + std::to_string(p.version) + ", expected " +
                                 std::to_string(pinarray::plan_t::VERSION));
+  }
+  if (static_cast<uint32_t>(p.layout_hash) != PA_LAYOUT_HASH) {
+    throw std::invalid_argument(
+        "plan made for another frame layout (its layout_hash is not "
+        "this build's PA_LAYOUT_HASH)");
   }
   if (p.first_item != 0 || p.more) {
     // Streamed parts are appended by pinarrayd as they come; the simulator schedules a whole
