@@ -19,6 +19,8 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr size_t kMaxItems = 4096;   // pinarrayd's limit of one plan (kMaxPlanItems)
 constexpr double kFeedbackS = 0.01;  // FEEDBACK every 10 ms from the first and last module
 constexpr double kLeadS = 1.5;       // the shared start this far after publishing (repeats fit)
+// How long to wait for FEEDBACK that the daemons publish late (a host starved of CPU).
+constexpr double kLateFeedbackS = 30.0;
 
 FleetOptions fleet_options(const DelayOptions& o, int n, double t_msg) {
   FleetOptions f;
@@ -148,6 +150,9 @@ DelayPoint run_wave_daemons(const DelayOptions& o, SendMethod method, int n, dou
   p.plan_repeats = fleet.publish_until_all_have(plan);
   const double run_s = kLeadS + static_cast<double>(frames) * t_msg;
   fleet.pump(run_s + 0.2);
+  const int64_t rec_end_us =
+      plan.start_utime + std::llround(static_cast<double>(frames) * t_msg * 1e6);
+  fleet.pump_until_samples({0, n - 1}, rec_end_us, kLateFeedbackS);
   const std::vector<FeedbackSample> s0 = fleet.samples(0), s1 = fleet.samples(n - 1);
   fleet.pump(0.3);  // one more status from every daemon (5 Hz)
   fleet_counters(fleet, &p);
@@ -209,6 +214,7 @@ DelayPoint run_binary_daemons(const DelayOptions& o, SendMethod method, int n, d
     // Each module's step: half-way between where it was before the start and where it settled.
     const int64_t t_start = plan.start_utime;
     const int64_t t_end = t_start + static_cast<int64_t>((span - kLeadS) * 1e6);
+    fleet.pump_until_samples({0, n - 1}, t_end, kLateFeedbackS);
     const std::vector<FeedbackSample> s0 = fleet.samples(0), s1 = fleet.samples(n - 1);
     const int64_t before = t_start - 200000, after = t_end - 100000;
     const double a0 = mean_position(s0, before, t_start), b0 = mean_position(s0, after, t_end);

@@ -1,7 +1,9 @@
 // Fleet: start one pinarrayd per bus with its window of the array, drive them with one plan.
 #include "pinarray/experiments/fleet.hpp"
 
-#include <unistd.h>  // getpid
+#include <pthread.h>  // pthread_setschedparam, pthread_getschedparam
+#include <sched.h>    // SCHED_FIFO, sched_param
+#include <unistd.h>   // getpid
 
 #include <algorithm>  // std::min
 #include <chrono>     // std::chrono::system_clock, steady_clock
@@ -13,6 +15,9 @@
 namespace pinarray::experiments {
 
 namespace {
+// Under pinarrayd's sending thread (50) and its simulated bus (51): the daemons come first.
+constexpr int kMeasurePriority = 40;
+
 double mono_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -37,19 +42,9 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
   // must each take whole while the host is busy (the OS default, 208 kB here, drops some).
   url_ = "udpm://239.255.76.67:" + std::to_string(21000 + getpid() % 20000) +
          "?ttl=0&recv_buf_size=2097152";
-  lcm_ = std::make_unique<lcm::LCM>(url_);
-  if (!lcm_->good()) throw std::runtime_error("fleet: LCM could not start on " + url_);
   const int buses = (o_.n + o_.max_per_bus - 1) / o_.max_per_bus;
   status_.resize(static_cast<size_t>(buses));
   have_status_.assign(static_cast<size_t>(buses), false);
-  for (int b = 0; b < buses; ++b) {
-    bus_of_prefix_[prefix(b)] = b;
-    // Deep queues: LCM keeps 30 messages a subscription by default and drops the rest while
-    // this thread is not dispatching (38 daemons on 2 cores can keep it off the CPU for a
-    // second). Samples carry the daemon's receive time, so a late dispatch loses nothing.
-    lcm_->subscribe(prefix(b) + "STATUS", &Fleet::on_status, this)->setQueueCapacity(1024);
-    lcm_->subscribe(prefix(b) + "FEEDBACK", &Fleet::on_feedback, this)->setQueueCapacity(1 << 16);
-  }
   char tmsg[32];
   std::snprintf(tmsg, sizeof tmsg, "%.6f", o_.t_msg_s);
   for (int b = 0; b < buses; ++b) {
@@ -69,6 +64,25 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
                                      "--status-hz",    "5"};
     if (!o_.realtime) args.push_back("--no-realtime");
     daemons_.push_back(std::make_unique<DaemonProcess>(o_.pinarrayd, args));
+  }
+  if (o_.realtime) {
+    // The measuring side keeps up with realtime daemons: with 38 SCHED_FIFO daemons on two
+    // cores an ordinary thread that receives their FEEDBACK can be kept off the CPU for seconds
+    // and LCM drops what it cannot buffer ("too few FEEDBACK samples"). This thread (it
+    // dispatches) and LCM's receive thread (created below, it inherits the policy) run
+    // SCHED_FIFO one level under the daemons' senders. After the daemons were spawned: they
+    // must not inherit it. Quietly not where not permitted (then the daemons are not either).
+    fifo_.enter(kMeasurePriority);
+  }
+  lcm_ = std::make_unique<lcm::LCM>(url_);
+  if (!lcm_->good()) throw std::runtime_error("fleet: LCM could not start on " + url_);
+  for (int b = 0; b < buses; ++b) {
+    bus_of_prefix_[prefix(b)] = b;
+    // Deep queues: LCM keeps 30 messages a subscription by default and drops the rest while
+    // this thread is not dispatching. Samples carry the daemon's receive time, so a late
+    // dispatch loses nothing.
+    lcm_->subscribe(prefix(b) + "STATUS", &Fleet::on_status, this)->setQueueCapacity(1024);
+    lcm_->subscribe(prefix(b) + "FEEDBACK", &Fleet::on_feedback, this)->setQueueCapacity(1 << 16);
   }
   const double t_end = mono_s() + o_.start_timeout_s;
   for (;;) {
@@ -93,6 +107,24 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
 
 Fleet::~Fleet() {
   stop();
+}
+
+void Fleet::FifoScope::enter(int fifo_priority) {
+  sched_param old{};
+  int pol = 0;
+  if (pthread_getschedparam(pthread_self(), &pol, &old) != 0) return;
+  sched_param sp{};
+  sp.sched_priority = fifo_priority;
+  if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0) return;
+  policy = pol;
+  priority = old.sched_priority;
+}
+
+Fleet::FifoScope::~FifoScope() {
+  if (policy < 0) return;
+  sched_param sp{};
+  sp.sched_priority = priority;
+  pthread_setschedparam(pthread_self(), policy, &sp);
 }
 
 int Fleet::stop() {
@@ -146,6 +178,23 @@ void Fleet::pump(double seconds) {
   const double t_end = mono_s() + seconds;
   for (double left = seconds; left > 0; left = t_end - mono_s())
     lcm_->handleTimeout(std::max(1, static_cast<int>(left * 1000)));
+}
+
+bool Fleet::pump_until_samples(const std::vector<int>& modules, int64_t t_us, double timeout_s) {
+  const double t_end = mono_s() + timeout_s;
+  for (;;) {
+    bool all = true;
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      for (int m : modules) {
+        const auto it = feedback_.find(place(m));
+        all = all && it != feedback_.end() && !it->second.empty() && it->second.back().t_us >= t_us;
+      }
+    }
+    if (all) return true;
+    if (mono_s() > t_end) return false;
+    pump(0.05);
+  }
 }
 
 std::vector<FeedbackSample> Fleet::samples(int m) const {

@@ -61,6 +61,11 @@ class Fleet {
   // until 0.2 s before p.start_utime. The number of repeats; throws if a daemon never got it.
   int publish_until_all_have(const pinarray::plan_t& p);
   void pump(double seconds);
+  // Pump until each module's newest FEEDBACK sample is stamped at or after t_us, at most
+  // timeout_s more. A daemon starved of CPU publishes FEEDBACK late (it queues it); each
+  // sample carries its receive time, so waiting for the record to be complete loses nothing.
+  // False when some module's record still ends before t_us.
+  bool pump_until_samples(const std::vector<int>& modules, int64_t t_us, double timeout_s);
   std::vector<FeedbackSample> samples(int m) const;
   void clear_samples();
   std::vector<pinarray::status_t> statuses() const;
@@ -76,6 +81,15 @@ class Fleet {
 
   FleetOptions o_;
   std::string url_;
+  // This thread SCHED_FIFO while the fleet lives (the measuring side; see the constructor);
+  // its scheduling goes back when the fleet is destroyed, also when the constructor throws.
+  // Declared before lcm_: LCM's receive thread has ended by then.
+  struct FifoScope {
+    int policy = -1;  // the thread's scheduling before, or -1: unchanged
+    int priority = 0;
+    void enter(int fifo_priority);
+    ~FifoScope();
+  } fifo_;
   std::unique_ptr<lcm::LCM> lcm_;
   std::vector<std::unique_ptr<DaemonProcess>> daemons_;
   mutable std::mutex mu_;
