@@ -59,6 +59,10 @@ std::string Daemon::start() {
   }
   predicted_ = shadow_;
   pred_base_ = shadow_;
+  // The prediction is only ever read for array_state_t (the simulated bus, array_hz > 0); when
+  // nothing publishes it, the sending thread does not apply every frame to every module's shadow
+  // (and keeps no commands for it).
+  predict_ = cfg_.sim() && cfg_.array_hz > 0;
   pred_frames_.reserve(kMaxPlanItems + 2);  // + the CLEAR and LATCH of a latched plan
   pred_cmds_.reserve(64);
 
@@ -325,13 +329,15 @@ void Daemon::on_sent(const pa_frame& f, int64_t plan_id, int64_t t_ns) {
   PlanTrace done;
   {
     std::lock_guard<std::mutex> lk(mu_);
-    for (pa_core& c : shadow_) pa_core_handle(&c, &f);
-    if (plan_id == 0) {  // commands are not in the plan's prediction yet
-      // While a stream is open its prediction is worked out again for each part: it needs
-      // every command since the plan came, not only those since the last prediction.
-      if (pred_pending_ || pred_stream_open_) pred_cmds_.push_back(f);
-      if (!pred_pending_) {
-        for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+    if (predict_) {
+      for (pa_core& c : shadow_) pa_core_handle(&c, &f);
+      if (plan_id == 0) {  // commands are not in the plan's prediction yet
+        // While a stream is open its prediction is worked out again for each part: it needs
+        // every command since the plan came, not only those since the last prediction.
+        if (pred_pending_ || pred_stream_open_) pred_cmds_.push_back(f);
+        if (!pred_pending_) {
+          for (pa_core& c : predicted_) pa_core_handle(&c, &f);
+        }
       }
     }
     if (plan_id != 0 && plan_id != counters_.last_plan_id) {  // the first frame of a new plan

@@ -114,7 +114,8 @@ class Daemon {
   PlanTraceHook trace_hook_;
   mutable std::mutex mu_;
   DaemonCounters counters_;
-  PlanTrace trace_;  // the newest submitted plan's stamps, until its first frame goes out
+  PlanTrace trace_;       // the newest submitted plan's stamps, until its first frame goes out
+  bool predict_ = false;  // array_state_t is published: keep shadow_ and predicted_
   std::vector<pa_core> shadow_;     // every frame handed to the bus, applied in order
   std::vector<pa_core> predicted_;  // the final shape: shadow when the newest plan came + that
                                     // plan + the commands sent since
