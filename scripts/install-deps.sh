@@ -22,6 +22,7 @@ PKGS=(
   can-utils iproute2                               # candump/cansend, ip link for vcan
   qemu-system-x86 busybox-static cpio kmod         # the vcan test VM (kernel with CONFIG_CAN)
   python3 python3-venv python3-dev                 # Python tools
+  rt-tests stress-ng                               # benchmarks: cyclictest reference, CPU load
 )
 if [ "$(dpkg --print-architecture)" = amd64 ]; then
   PKGS+=(g++-aarch64-linux-gnu)  # test: the planners still compile for the Pi's aarch64

@@ -314,6 +314,71 @@ void throughput_bench(int64_t bitrate, double seconds, bool rt, bool qos) {
 
 // What the sending thread does with a plan before its first frame (decode, validate, encode), and
 // what it no longer does there (the 16-module prediction, now on the status thread), by plan size.
+// A plan running at T_msg = 1 ms while 4,096-item plans arrive over LCM at 20 Hz. LCM is
+// handled on the sending thread, so each arrival is decoded and validated there (every item's
+// fields checked, every frame encoded exactly) before it is recognised as a repeat of the
+// running shared-start plan and dropped. The running plan's period error with and without the
+// arrivals, alternated in the same run.
+void big_plans_bench(bool rt, bool qos, int rounds) {
+  std::mt19937 rng(20261221);
+  std::vector<pinarray::plan_item_t> items;
+  for (int i = 0; i < 4096; ++i) {
+    items.push_back(testing_pa::item(
+        PA_K_T_RBF, 0,
+        {static_cast<int32_t>(rng() % 8192) - 4096, static_cast<int32_t>(8192 + rng() % 8192),
+         static_cast<int32_t>(rng() % 256), static_cast<int32_t>(rng() % 256)}));
+  }
+  for (int r = 1; r <= rounds; ++r) {
+    for (const bool arrivals : {false, true}) {
+      Config cfg;
+      cfg.bus = "sim";
+      cfg.lcm_url = "udpm://239.255.76.67:" +
+                    std::to_string(20000 + (getpid() * 11 + r * 2 + arrivals) % 40000) +
+                    "?ttl=0&recv_buf_size=2097152";
+      cfg.realtime = rt;
+      cfg.t_msg_s = 0.001;
+      cfg.bitrate = 1000000;
+      cfg.array_hz = 0;
+      cfg.send_geometry = false;
+      finish_config(&cfg);
+      Daemon d(cfg);
+      d.set_cpu_latency_qos(qos);
+      if (!d.start().empty()) {
+        std::printf("big-plans: daemon did not start\n");
+        return;
+      }
+      std::atomic<bool> stop{false};
+      std::thread loop([&] { d.run(stop); });
+      lcm::LCM pub(cfg.lcm_url);
+      pinarray::plan_t p = testing_pa::plan(items, pinarray::plan_t::DISPLAY_RAW, false, 77);
+      p.t_msg_s = 0.001;
+      p.start_utime = real_ns() / 1000 + 300000;  // a shared start: repeats are recognised
+      int published = 0;
+      const int64_t t_end = mono_ns() + 30000000000LL;
+      while (d.scheduler().counters().plans_completed < 1 && mono_ns() < t_end) {
+        // Until the daemon has it (a 135 kB datagram can be dropped), then only with arrivals.
+        if (arrivals || d.counters().plans_received == 0) {
+          pub.publish(cfg.plan_channel_name(), &p);
+          ++published;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));  // 20 Hz
+      }
+      const PeriodStats ps = d.scheduler().period_stats();
+      const SchedulerCounters sc = d.scheduler().counters();
+      const DaemonCounters dc = d.counters();
+      stop = true;
+      loop.join();
+      std::printf(
+          "big-plans round %d, %s: frame intervals p50 %.1f p99 %.1f max %.1f us over %zu "
+          "(T_msg 1000 us), misses %lld; 4096-item plans published %d, validated and dropped "
+          "as repeats %lld; SCHED_FIFO %s; load %.1f\n",
+          r, arrivals ? "with 20 Hz arrivals" : "no arrivals      ", ps.p50_us, ps.p99_us,
+          ps.max_us, ps.samples, static_cast<long long>(sc.deadline_misses), published,
+          static_cast<long long>(dc.plans_duplicate), sc.realtime ? "yes" : "no", load1());
+    }
+  }
+}
+
 void plan_cost_bench() {
   const Layout layout = Layout::raster(4, 4);
   for (int n : {1, 64, 512, 4096}) {
@@ -429,8 +494,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-realtime", no_rt, "no SCHED_FIFO / mlockall for the sending thread");
   bool no_qos = false;
   app.add_flag("--no-cpu-latency", no_qos, "do not hold the PM QoS CPU latency at 0 us");
-  app.add_option("--only", only, "period | latency | throughput | plan-cost | wake | all")
-      ->check(CLI::IsMember({"period", "latency", "throughput", "plan-cost", "wake", "all"}));
+  app.add_option("--only", only,
+                 "period | latency | throughput | plan-cost | wake | big-plans | all")
+      ->check(CLI::IsMember(
+          {"period", "latency", "throughput", "plan-cost", "wake", "big-plans", "all"}));
   app.add_option("--plans", plans, "plans per latency run")->check(CLI::Range(10, 100000));
   app.add_option("--runs", runs, "latency runs")->check(CLI::Range(1, 100));
   int daemon_cpu = -1;
@@ -451,6 +518,7 @@ int main(int argc, char** argv) {
     for (int r = 1; r <= runs; ++r) latency_bench(plans, rt, qos, r, variants, daemon_cpu);
   }
   if (only == "plan-cost") plan_cost_bench();
+  if (only == "big-plans") big_plans_bench(rt, qos, runs);
   if (only == "wake") wake_bench(rt);
   if (only == "all" || only == "throughput") {
     throughput_bench(500000, 2.0, rt, qos);
