@@ -5,6 +5,7 @@
 #include <unistd.h>       // read, close
 
 #include <cerrno>        // errno, EINTR
+#include <stdexcept>     // std::invalid_argument
 #include <system_error>  // std::system_error
 
 #include "bus.hpp"  // mono_ns, real_ns, sleep_until_mono
@@ -30,18 +31,18 @@ class TimerfdWaiter : public Waiter {
     if (deadline_ns <= 0 || timerfd_settime(fd_, TFD_TIMER_ABSTIME, &its, nullptr) != 0) {
       return true;  // a time at or before the clock's start has passed
     }
-    // The timer first, then the caller's descriptors (at most a few: the wake and LCM fds).
-    pollfd p[8];
-    const nfds_t m = n < 7 ? n : 7;
+    // The timer first, then the caller's descriptors (the wake and LCM fds).
+    if (n > kMaxFds) throw std::invalid_argument("Waiter::wait: more than kMaxFds descriptors");
+    pollfd p[kMaxFds + 1];
     p[0] = {fd_, POLLIN, 0};
-    for (nfds_t i = 0; i < m; ++i) p[i + 1] = fds[i];
-    while (poll(p, m + 1, -1) < 0) {
+    for (nfds_t i = 0; i < n; ++i) p[i + 1] = fds[i];
+    while (poll(p, n + 1, -1) < 0) {
       if (errno != EINTR) {
         sleep_until_mono(deadline_ns);  // keep the deadline even if poll cannot wait
         return true;
       }
     }
-    for (nfds_t i = 0; i < m; ++i) fds[i].revents = p[i + 1].revents;
+    for (nfds_t i = 0; i < n; ++i) fds[i].revents = p[i + 1].revents;
     if (p[0].revents & POLLIN) {
       uint64_t v = 0;
       (void)!read(fd_, &v, sizeof(v));

@@ -15,8 +15,10 @@ namespace pinarrayd {
 class Waiter {
  public:
   virtual ~Waiter() = default;
-  // Block until deadline_ns (the clock's mono_ns()) has passed or one of fds[0..n) is readable;
-  // revents is set on return. True when the deadline passed (fds may be readable as well).
+  // Block until deadline_ns (the clock's mono_ns()) has passed or one of fds[0..n) is readable
+  // (n <= kMaxFds); revents is set on return. True when the deadline passed (fds may be
+  // readable as well).
+  static constexpr nfds_t kMaxFds = 7;
   virtual bool wait(int64_t deadline_ns, pollfd* fds, nfds_t n) = 0;
 };
 

@@ -49,9 +49,8 @@ void Scheduler::wake() {
 bool Scheduler::wait_until(int64_t deadline_ns) {
   pollfd p[2] = {{wake_fd_, POLLIN, 0}, {event_fd_, POLLIN, 0}};
   const nfds_t n = event_fd_ >= 0 ? 2 : 1;
-  if (waiter_->wait(deadline_ns, p, n))
-    return true;  // the frame first; a message waiting too
-                  // is handled at the next wait
+  // The frame first: a message waiting too is handled at the next wait.
+  if (waiter_->wait(deadline_ns, p, n)) return true;
   uint64_t v = 0;
   if (p[0].revents & POLLIN) (void)!read(wake_fd_, &v, sizeof(v));
   if (n == 2 && p[1].revents) {
