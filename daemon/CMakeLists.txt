@@ -3,15 +3,17 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 find_package(CLI11 CONFIG QUIET)  # header-only; found by path when Debian ships no config
 find_path(TOMLPP_INCLUDE toml++/toml.h REQUIRED)
 find_path(CLI11_INCLUDE CLI/CLI.hpp REQUIRED)
+find_path(BOOST_LOCKFREE_INCLUDE boost/lockfree/spsc_queue.hpp REQUIRED)  # header-only
 
 set(PINARRAYD_SOURCES
   src/bus.cpp src/clock.cpp src/can_timing.cpp src/sim_bus.cpp src/socketcan_bus.cpp src/scheduler.cpp
   src/cpu_latency.cpp
-  src/layout.cpp src/plan_validate.cpp src/config.cpp src/notify.cpp src/daemon.cpp)
+  src/layout.cpp src/plan_validate.cpp src/plan_prep.cpp src/config.cpp src/notify.cpp src/daemon.cpp)
 
 add_library(pinarrayd_lib STATIC ${PINARRAYD_SOURCES})
 target_include_directories(pinarrayd_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_include_directories(pinarrayd_lib SYSTEM PRIVATE ${TOMLPP_INCLUDE} ${CLI11_INCLUDE})
+target_include_directories(pinarrayd_lib SYSTEM PUBLIC ${BOOST_LOCKFREE_INCLUDE})
 target_link_libraries(pinarrayd_lib PUBLIC pinarray::core pinarray_lcmtypes PkgConfig::SYSTEMD Threads::Threads)
 target_compile_options(pinarrayd_lib PRIVATE ${PINARRAY_WARNINGS})
 

@@ -16,6 +16,7 @@ PKGS=(
   libopencv-dev                                    # tracker: camera, detection, images
   libgtest-dev libgmock-dev libbenchmark-dev       # tests and benchmarks
   libtomlplusplus-dev nlohmann-json3-dev libcli11-dev  # config, JSON reports, CLI parsing
+  libboost-dev                                     # daemon: boost::lockfree SPSC queues (plan worker)
   libsystemd-dev systemd                           # sd_notify, systemd-analyze
   gcc-avr avr-libc binutils-avr avrdude            # Nano firmware
   simavr libsimavr-dev                             # run the real .elf in tests

@@ -94,7 +94,7 @@ std::string load_config_file(const std::string& path, Config* cfg) {
   if (const toml::table* t = root["scheduler"].as_table()) {
     if (!(err = unknown_keys(*t,
                              {"t_msg", "mode", "realtime", "rt_priority", "hold_on_exit",
-                              "send_geometry", "stream_timeout"},
+                              "send_geometry", "stream_timeout", "plan_inline_bytes"},
                              "scheduler."))
              .empty()) {
       return path + ": " + err;
@@ -105,7 +105,8 @@ std::string load_config_file(const std::string& path, Config* cfg) {
         !get(*t, "rt_priority", &cfg->rt_priority, &err, "scheduler.") ||
         !get(*t, "hold_on_exit", &cfg->hold_on_exit, &err, "scheduler.") ||
         !get(*t, "send_geometry", &cfg->send_geometry, &err, "scheduler.") ||
-        !get(*t, "stream_timeout", &cfg->stream_timeout_s, &err, "scheduler.")) {
+        !get(*t, "stream_timeout", &cfg->stream_timeout_s, &err, "scheduler.") ||
+        !get(*t, "plan_inline_bytes", &cfg->plan_inline_bytes, &err, "scheduler.")) {
       return path + ": " + err;
     }
   }
@@ -198,6 +199,8 @@ std::string finish_config(Config* cfg) {
       cfg->stream_timeout_s > 60.0)
     return "stream_timeout must be 0.001..60 s";
   if (cfg->rt_priority < 1 || cfg->rt_priority > 99) return "rt_priority must be 1..99";
+  if (cfg->plan_inline_bytes < 0 || cfg->plan_inline_bytes > 1 << 20)
+    return "plan_inline_bytes must be 0..1048576";
   if (!std::isfinite(cfg->level) || cfg->level < 0 || cfg->level > 65535.0 / 65536.0)
     return "level must be 0..1 stroke";
   if (cfg->prefix.size() > 64) return "prefix longer than 64 characters";

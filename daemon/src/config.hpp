@@ -21,6 +21,10 @@ struct Config {
   // A streamed plan (plan_t.more) whose next part does not come within this is closed as if
   // its last part had come (latched: LATCH is sent). A planner publishes a part every ~1 ms.
   double stream_timeout_s = 0.5;
+  // Plans up to this many bytes of plan_t (about 30 items) are decoded and validated on the
+  // sending thread as they come (~9 us here); longer ones on the plan worker, handed over
+  // lock-free, so a big plan never delays the running plan's frames. 0: every plan on the worker.
+  int64_t plan_inline_bytes = 1024;
   Layout layout = Layout::raster(4, 4);
   double level = 0.5;   // stroke shown for a zero accumulator
   std::string lcm_url;  // empty: LCM's default (LCM_DEFAULT_URL, else udpm ttl=0)

@@ -20,6 +20,7 @@ namespace pinarrayd {
 namespace {
 constexpr int64_t kMaxStartAheadNs = 60000000000LL;   // plan_t.start_utime at most 60 s ahead
 constexpr int64_t kStatsKeepaliveNs = 10000000000LL;  // unchanged STATS: published every 10 s
+constexpr size_t kPrepJobs = 16;  // plans on their way through the worker at most
 }  // namespace
 
 Daemon::Daemon(Config cfg, Clock& clock) : cfg_(std::move(cfg)), clock_(clock) {}
@@ -85,14 +86,30 @@ std::string Daemon::start() {
     return e.what();
   }
   sched_->set_sent_hook([this](const pa_frame& f, int64_t id, int64_t t) { on_sent(f, id, t); });
-  // Plans and commands are handled on the sending thread while it waits: a plan that arrives
+  // LCM is handled on the sending thread while it waits: a command or small plan that arrives
   // while the sender is idle goes to the bus from the same thread that decoded it, with no
-  // second wake-up. LCM's own receive thread was started by subscribe() above, from this
-  // (non-realtime) thread, so it does not inherit SCHED_FIFO.
+  // second wake-up. Big plans are validated on the plan worker and come back through its ready
+  // descriptor to the same thread, in the order they came (plan_inline_bytes: ~30 items cost
+  // ~9 us here; 4,096 cost ~1.2 ms, more than a 1 ms T_msg). LCM's own receive thread was started
+  // by subscribe() above, from this (non-realtime) thread, so it does not inherit SCHED_FIFO.
   if (lcm_on_sender_) {
     const int fd = lcm_->getFileno();
     if (fd < 0) return "LCM gave no file descriptor to wait on";
-    sched_->set_event_source(fd, [this] { return lcm_->handle() == 0; });
+    try {
+      // 16 jobs, each with room for the longest valid plan_t (~136 kB): 2.2 MB, locked with
+      // the rest, so copying a message in never allocates on the sending thread.
+      prep_ = std::make_unique<PlanPrep>(
+          cfg_.layout, [this](const std::string& why) { reject(why); }, kPrepJobs,
+          max_plan_wire_bytes());
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    sched_->add_event_source(fd, [this] { return lcm_->handle() == 0; });
+    sched_->add_event_source(prep_->ready_fd(), [this] {
+      take_prepared();
+      return true;
+    });
+    prep_->start(cfg_.realtime ? std::max(1, cfg_.rt_priority - 1) : 0);
   }
   if (cfg_.send_geometry) {
     for (const pa_frame& f : geometry_frames(cfg_.layout, level)) sched_->submit_command(f);
@@ -111,6 +128,7 @@ void Daemon::shutdown() {
   started_ = false;
   notifier_.stopping();
   sched_->stop(cfg_.hold_on_exit);
+  if (prep_) prep_->stop();
   rx_running_ = false;
   rx_thread_.join();
 }
@@ -148,19 +166,56 @@ void Daemon::reject(const std::string& reason) {
 void Daemon::handle_plan_bytes(const void* buf, size_t n) {
   PlanTrace t;
   t.handler_ns = clock_.mono_ns();
-  handle_plan(buf, n, &t);
+  handle_plan(buf, n, &t, false);
 }
 
-void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
+void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace, bool may_offload) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     ++counters_.plans_received;
+  }
+  // A big plan goes to the worker, and so does any plan while earlier ones are there (the order
+  // they came is the order they are taken). Longer than any valid plan: rejected here at once.
+  if (may_offload && prep_ && n <= max_plan_wire_bytes() &&
+      (prep_->in_flight() > 0 || n > static_cast<size_t>(cfg_.plan_inline_bytes))) {
+    if (prep_->push(buf, n, cmd_epoch_, trace->handler_ns, trace->kernel_rx_real_ns)) {
+      std::lock_guard<std::mutex> lk(mu_);
+      ++counters_.plans_offloaded;
+    } else {
+      reject("plan: " + std::to_string(kPrepJobs) +
+             " plans still being validated; this one dropped (sent faster than they can be "
+             "checked)");
+    }
+    return;
   }
   PlanResult r = plan_from_bytes(buf, n, cfg_.layout);
   if (!r.ok) {
     reject(r.reason);
     return;
   }
+  trace->validated_ns = clock_.mono_ns();
+  accept_plan(r, trace, nullptr);
+}
+
+void Daemon::take_prepared() {
+  while (PrepJob* j = prep_->pop_ready()) {
+    if (j->tag != cmd_epoch_) {
+      // A cancel or an e-stop came after this plan: it would have been dropped had it been
+      // validated at once.
+      std::lock_guard<std::mutex> lk(mu_);
+      ++counters_.plans_superseded;
+    } else {
+      PlanTrace t;
+      t.handler_ns = j->handler_ns;
+      t.kernel_rx_real_ns = j->kernel_rx_real_ns;
+      t.validated_ns = j->validated_ns;
+      accept_plan(j->result, &t, &j->retired);
+    }
+    prep_->recycle(j);
+  }
+}
+
+void Daemon::accept_plan(PlanResult& r, PlanTrace* trace, Plan* replaced) {
   if (r.first_item > 0) {
     handle_part(r);
     return;
@@ -183,7 +238,6 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
   }
   shared_plan_id_ = r.start_utime > 0 ? r.plan.id : 0;
   shared_plan_start_ = r.start_utime;
-  trace->validated_ns = clock_.mono_ns();
   trace->plan_id = r.plan.id;
   // A new plan (first_item 0) replaces any stream, open or not (latest wins); with more = true
   // it opens one that the next parts continue.
@@ -215,7 +269,7 @@ void Daemon::handle_plan(const void* buf, size_t n, PlanTrace* trace) {
     trace->submitted_ns = clock_.mono_ns();
     trace_ = *trace;  // before the submit: its first frame may go out at once
   }
-  sched_->submit_plan(std::move(r.plan));
+  sched_->submit_plan(std::move(r.plan), replaced);
 }
 
 void Daemon::handle_part(PlanResult& r) {
@@ -298,6 +352,7 @@ void Daemon::handle_command_bytes(const void* buf, size_t n) {
     return;
   }
   if (r.action != CommandAction::Frame) {
+    ++cmd_epoch_;  // plans still on the worker came before this: they are dropped when back
     std::lock_guard<std::mutex> sl(stream_mu_);
     stream_.open = false;  // nothing to append to after a cancel or an e-stop
   }
@@ -318,7 +373,7 @@ void Daemon::on_plan(const lcm::ReceiveBuffer* rb, const std::string&) {
   PlanTrace t;
   t.handler_ns = clock_.mono_ns();
   t.kernel_rx_real_ns = rb->recv_utime * 1000;
-  handle_plan(rb->data, rb->data_size, &t);
+  handle_plan(rb->data, rb->data_size, &t, true);
 }
 
 void Daemon::on_command(const lcm::ReceiveBuffer* rb, const std::string&) {

@@ -15,6 +15,7 @@
 #include "clock.hpp"               // Clock, Waiter, system_clock
 #include "config.hpp"              // Config
 #include "notify.hpp"              // Notifier
+#include "plan_prep.hpp"           // PlanPrep, PrepJob
 #include "pinarray/module_core.h"  // pa_core (the prediction's shadow modules)
 #include "scheduler.hpp"           // Scheduler
 #include "sim_bus.hpp"             // SimBus
@@ -35,6 +36,8 @@ struct DaemonCounters {
   int64_t last_plan_first_frame_utime = 0;
   int64_t stream_parts = 0;       // parts appended to a streamed plan (first_item > 0)
   int64_t streams_timed_out = 0;  // streams closed after stream_timeout without their last part
+  int64_t plans_offloaded = 0;    // validated on the plan worker (above plan_inline_bytes)
+  int64_t plans_superseded = 0;   // validated on the worker after a newer cancel or e-stop: dropped
   std::string last_reject_reason;
 };
 
@@ -81,12 +84,19 @@ class Daemon {
   // Hook for benchmarks: called on the sending thread when a plan's first frame went out.
   void set_plan_trace_hook(PlanTraceHook h) { trace_hook_ = std::move(h); }
 
-  // Validation + scheduling of raw LCM bytes (what the subscriptions call).
+  // Validation + scheduling of raw LCM bytes, on the calling thread (as the subscriptions do for
+  // small plans; for tests, fuzzing, benchmarks). Not while LCM messages are being handled.
   void handle_plan_bytes(const void* buf, size_t n);
   void handle_command_bytes(const void* buf, size_t n);
 
  private:
-  void handle_plan(const void* buf, size_t n, PlanTrace* trace);
+  // may_offload (LCM's handler on the sending thread): a big plan goes to the plan worker.
+  void handle_plan(const void* buf, size_t n, PlanTrace* trace, bool may_offload);
+  // A validated plan or part (inline, or back from the worker): streams, repeats, submission.
+  // replaced receives the plan it replaces (to be freed off this thread), when given.
+  void accept_plan(PlanResult& r, PlanTrace* trace, Plan* replaced);
+  // Sending thread: take the worker's validated plans, in order.
+  void take_prepared();
   // A part with first_item > 0: appended to the open stream, or rejected (nothing changes).
   void handle_part(PlanResult& r);
   // Close a stream whose next part is overdue (status thread).
@@ -109,6 +119,11 @@ class Daemon {
   SimBus* sim_ = nullptr;
   std::unique_ptr<Scheduler> sched_;
   std::unique_ptr<lcm::LCM> lcm_;
+  // Plans above cfg_.plan_inline_bytes, and any plan while earlier ones are still there, are
+  // validated on this worker (LCM on the sending thread only). Commands bump cmd_epoch_: a plan
+  // the worker returns after a newer cancel or e-stop is dropped, as if it had come before it.
+  std::unique_ptr<PlanPrep> prep_;
+  uint64_t cmd_epoch_ = 0;  // the LCM-handling thread only
   Notifier notifier_;
   SentHook extra_hook_;
   PlanTraceHook trace_hook_;

@@ -91,6 +91,12 @@ std::string check_plan_wire(const void* buf, size_t n) {
   return "";
 }
 
+size_t max_plan_wire_bytes() {
+  // fingerprint .. plan_id, source (length, text, NUL), display .. more, num_items, the items
+  return 8 + 8 + 4 + 4 + 8 + 4 + kMaxSourceLen + 1 + (1 + 1 + 2 + 2 + 8 + 8 + 1 + 4 + 1) + 4 +
+         kMaxPlanItems * kItemWire;
+}
+
 std::string check_command_wire(const void* buf, size_t n) {
   const uint8_t* b = static_cast<const uint8_t*>(buf);
   constexpr size_t kWire = 8 + 8 + 4 + 4 + 1 + 2 + 8;  // ..., version, layout_hash, ...

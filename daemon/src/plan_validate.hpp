@@ -51,6 +51,8 @@ struct CommandResult {
 // it trusts string and array lengths (a negative or huge num_items makes it allocate without
 // bound), so they are checked against the bytes actually present. Empty string: fine.
 std::string check_plan_wire(const void* buf, size_t n);
+// The longest plan_t message check_plan_wire accepts (kMaxPlanItems items, a 256-byte source).
+size_t max_plan_wire_bytes();
 std::string check_command_wire(const void* buf, size_t n);
 
 // Encode m exactly: PA_OK from pa_encode (nothing clamped) and a decode that gives m back.

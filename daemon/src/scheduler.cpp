@@ -13,6 +13,7 @@
 #include <algorithm>     // std::nth_element, std::max
 #include <cerrno>        // errno, EINTR
 #include <cstdio>        // std::fprintf
+#include <stdexcept>     // std::logic_error
 #include <system_error>  // std::system_error
 
 namespace pinarrayd {
@@ -33,9 +34,9 @@ Scheduler::~Scheduler() {
   close(wake_fd_);
 }
 
-void Scheduler::set_event_source(int fd, std::function<bool()> on_ready) {
-  event_fd_ = fd;
-  on_event_ = std::move(on_ready);
+void Scheduler::add_event_source(int fd, std::function<bool()> on_ready) {
+  if (n_sources_ == kMaxSources) throw std::logic_error("scheduler: more than kMaxSources sources");
+  sources_[n_sources_++] = Source{fd, std::move(on_ready)};
 }
 
 void Scheduler::wake() {
@@ -46,29 +47,33 @@ void Scheduler::wake() {
   (void)!write(wake_fd_, &one, sizeof(one));
 }
 
-bool Scheduler::wait_until(int64_t deadline_ns) {
-  pollfd p[2] = {{wake_fd_, POLLIN, 0}, {event_fd_, POLLIN, 0}};
-  const nfds_t n = event_fd_ >= 0 ? 2 : 1;
-  // The frame first: a message waiting too is handled at the next wait.
-  if (waiter_->wait(deadline_ns, p, n)) return true;
-  uint64_t v = 0;
-  if (p[0].revents & POLLIN) (void)!read(wake_fd_, &v, sizeof(v));
-  if (n == 2 && p[1].revents) {
-    if (!on_event_()) {
-      std::fprintf(stderr, "pinarrayd: message source failed; no longer polled\n");
-      event_fd_ = -1;
+void Scheduler::handle_sources(const pollfd* p) {
+  for (size_t i = 0; i < n_sources_; ++i) {
+    if (sources_[i].fd < 0 || !p[i].revents) continue;
+    if (!sources_[i].on_ready()) {
+      std::fprintf(stderr, "pinarrayd: message source %zu failed; no longer polled\n", i);
+      sources_[i].fd = -1;
     }
   }
+}
+
+bool Scheduler::wait_until(int64_t deadline_ns) {
+  pollfd p[1 + kMaxSources];
+  p[0] = {wake_fd_, POLLIN, 0};
+  for (size_t i = 0; i < n_sources_; ++i) p[1 + i] = {sources_[i].fd, POLLIN, 0};  // -1: skipped
+  // The frame first: a message waiting too is handled at the next wait.
+  if (waiter_->wait(deadline_ns, p, 1 + n_sources_)) return true;
+  uint64_t v = 0;
+  if (p[0].revents & POLLIN) (void)!read(wake_fd_, &v, sizeof(v));
+  handle_sources(p + 1);
   return clock_.mono_ns() >= deadline_ns;
 }
 
 void Scheduler::poll_events() {
-  if (event_fd_ < 0) return;
-  pollfd p{event_fd_, POLLIN, 0};
-  if (poll(&p, 1, 0) == 1 && p.revents && !on_event_()) {
-    std::fprintf(stderr, "pinarrayd: message source failed; no longer polled\n");
-    event_fd_ = -1;
-  }
+  if (n_sources_ == 0) return;
+  pollfd p[kMaxSources];
+  for (size_t i = 0; i < n_sources_; ++i) p[i] = {sources_[i].fd, POLLIN, 0};
+  if (poll(p, n_sources_, 0) > 0) handle_sources(p);
 }
 
 void Scheduler::start() {
@@ -111,10 +116,11 @@ void Scheduler::stop(bool hold) {
   bus_.flush(500);
 }
 
-void Scheduler::submit_plan(Plan p) {
+void Scheduler::submit_plan(Plan p, Plan* replaced) {
   {
     std::lock_guard<std::mutex> lk(mu_);
     if (plan_pos_ < plan_.frames.size()) ++counters_.plans_replaced;
+    if (replaced) *replaced = std::move(plan_);
     plan_ = std::move(p);
     plan_pos_ = 0;
     anchor_ = true;

@@ -12,6 +12,8 @@
 #include <thread>      // std::thread
 #include <vector>      // std::vector
 
+#include <poll.h>  // pollfd
+
 #include "bus.hpp"          // Bus, pa_frame
 #include "clock.hpp"        // Clock, Waiter, system_clock
 #include "cpu_latency.hpp"  // CpuLatencyRequest
@@ -90,16 +92,19 @@ class Scheduler {
   void set_sent_hook(SentHook h) { hook_ = std::move(h); }  // before start()
   // Before start(): while the sending thread waits (idle, until the next deadline, for room on
   // the bus) it also polls fd, and when fd is readable it calls on_ready itself. on_ready returns
-  // false when the source is broken; the thread then stops polling it. The daemon passes LCM's
-  // file descriptor and lcm.handle(): the plan is decoded, validated and submitted on the thread
-  // that sends it, with no hand-off to wake.
-  void set_event_source(int fd, std::function<bool()> on_ready);
+  // false when the source is broken; the thread then stops polling it. At most kMaxSources. The
+  // daemon adds LCM's file descriptor with lcm.handle() (a small plan is decoded, validated and
+  // submitted on the thread that sends it, with no hand-off to wake) and its plan worker's
+  // ready descriptor (big plans, validated on the worker, taken over here).
+  static constexpr size_t kMaxSources = 2;
+  void add_event_source(int fd, std::function<bool()> on_ready);
   void start();
   // Finish the frame in flight, then stop; with hold, broadcast CTL_HOLD last.
   void stop(bool hold);
 
-  // Latest wins: p replaces whatever is left of the current plan.
-  void submit_plan(Plan p);
+  // Latest wins: p replaces whatever is left of the current plan. With replaced, the old plan is
+  // moved there instead of freed here (the sending thread hands it to another thread to free).
+  void submit_plan(Plan p, Plan* replaced = nullptr);
   // A command frame: goes out ahead of the plan's next frame.
   void submit_command(const pa_frame& f);
   // Streaming: add frames to the current plan if it is plan_id and still open; slots continue
@@ -141,9 +146,15 @@ class Scheduler {
   std::unique_ptr<Waiter> waiter_;  // the sending thread's, from start() until it has ended
   SentHook hook_;
   mutable std::mutex mu_;
-  int wake_fd_ = -1;   // eventfd: submissions from other threads, stop
-  int event_fd_ = -1;  // the event source (LCM), -1: none
-  std::function<bool()> on_event_;
+  int wake_fd_ = -1;  // eventfd: submissions from other threads, stop
+  struct Source {
+    int fd = -1;  // -1: none, or dropped after it failed
+    std::function<bool()> on_ready;
+  };
+  Source sources_[kMaxSources];
+  size_t n_sources_ = 0;
+  // Call on_ready of each source whose pollfd (p[i], same order) is readable.
+  void handle_sources(const pollfd* p);
   std::atomic<std::thread::id> sender_id_{};
   std::mutex send_mu_;  // one frame in flight: the sending thread and estop() take turns
   std::deque<pa_frame> commands_;

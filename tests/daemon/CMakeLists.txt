@@ -7,6 +7,7 @@ target_include_directories(pinarray_manual_clock PUBLIC ${CMAKE_CURRENT_SOURCE_D
 target_compile_options(pinarray_manual_clock PRIVATE ${PINARRAY_WARNINGS})
 
 set(DAEMON_UNIT_TESTS test_can_timing test_sim_bus test_validate test_scheduler test_config test_daemon
+    test_plan_prep
     test_stream)
 foreach(t ${DAEMON_UNIT_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -312,13 +312,13 @@ void throughput_bench(int64_t bitrate, double seconds, bool rt, bool qos) {
       static_cast<long long>(bc.tx_frames - st.host_frames), static_cast<long long>(bc.enobufs));
 }
 
-// What the sending thread does with a plan before its first frame (decode, validate, encode), and
-// what it no longer does there (the 16-module prediction, now on the status thread), by plan size.
-// A plan running at T_msg = 1 ms while 4,096-item plans arrive over LCM at 20 Hz. LCM is
-// handled on the sending thread, so each arrival is decoded and validated there (every item's
-// fields checked, every frame encoded exactly) before it is recognised as a repeat of the
-// running shared-start plan and dropped. The running plan's period error with and without the
-// arrivals, alternated in the same run.
+// A plan running at T_msg = 1 ms while 4,096-item plans arrive over LCM at 20 Hz. Each arrival
+// is decoded and validated (every item's fields checked, every frame encoded exactly) before it
+// is recognised as a repeat of the running shared-start plan and dropped: on the plan worker
+// (the default), or on the sending thread (plan_inline_bytes above the plan's size: how every
+// plan was handled before the worker). The running plan's period error (|interval - T_msg|
+// between its consecutive frames, from the sent hook) without arrivals, with them on the worker,
+// and with them inline, alternated in one run.
 void big_plans_bench(bool rt, bool qos, int rounds) {
   std::mt19937 rng(20261221);
   std::vector<pinarray::plan_item_t> items;
@@ -328,21 +328,30 @@ void big_plans_bench(bool rt, bool qos, int rounds) {
         {static_cast<int32_t>(rng() % 8192) - 4096, static_cast<int32_t>(8192 + rng() % 8192),
          static_cast<int32_t>(rng() % 256), static_cast<int32_t>(rng() % 256)}));
   }
+  enum Variant { kNone, kWorker, kInline };
+  const char* names[] = {"no arrivals         ", "arrivals, worker    ", "arrivals, inline    "};
+  std::vector<double> pooled[3];  // every round's errors, per variant
   for (int r = 1; r <= rounds; ++r) {
-    for (const bool arrivals : {false, true}) {
+    for (const Variant v : {kNone, kWorker, kInline}) {
       Config cfg;
       cfg.bus = "sim";
-      cfg.lcm_url = "udpm://239.255.76.67:" +
-                    std::to_string(20000 + (getpid() * 11 + r * 2 + arrivals) % 40000) +
-                    "?ttl=0&recv_buf_size=2097152";
+      cfg.lcm_url =
+          "udpm://239.255.76.67:" + std::to_string(20000 + (getpid() * 11 + r * 3 + v) % 40000) +
+          "?ttl=0&recv_buf_size=2097152";
       cfg.realtime = rt;
       cfg.t_msg_s = 0.001;
       cfg.bitrate = 1000000;
       cfg.array_hz = 0;
       cfg.send_geometry = false;
+      if (v == kInline) cfg.plan_inline_bytes = 1 << 20;
       finish_config(&cfg);
       Daemon d(cfg);
       d.set_cpu_latency_qos(qos);
+      std::vector<int64_t> sent;  // the plan's frames, handed to the bus (sending thread)
+      sent.reserve(8192);
+      d.set_extra_sent_hook([&](const pa_frame&, int64_t id, int64_t t) {
+        if (id == 77 && sent.size() < sent.capacity()) sent.push_back(t);
+      });
       if (!d.start().empty()) {
         std::printf("big-plans: daemon did not start\n");
         return;
@@ -357,28 +366,44 @@ void big_plans_bench(bool rt, bool qos, int rounds) {
       const int64_t t_end = mono_ns() + 30000000000LL;
       while (d.scheduler().counters().plans_completed < 1 && mono_ns() < t_end) {
         // Until the daemon has it (a 135 kB datagram can be dropped), then only with arrivals.
-        if (arrivals || d.counters().plans_received == 0) {
+        if (v != kNone || d.counters().plans_received == 0) {
           pub.publish(cfg.plan_channel_name(), &p);
           ++published;
         }
         std::this_thread::sleep_for(std::chrono::milliseconds(50));  // 20 Hz
       }
-      const PeriodStats ps = d.scheduler().period_stats();
       const SchedulerCounters sc = d.scheduler().counters();
       const DaemonCounters dc = d.counters();
       stop = true;
       loop.join();
+      std::vector<double> err;
+      for (size_t i = 1; i < sent.size(); ++i)
+        err.push_back(std::fabs(static_cast<double>(sent[i] - sent[i - 1]) / 1e3 - 1000.0));
       std::printf(
-          "big-plans round %d, %s: frame intervals p50 %.1f p99 %.1f max %.1f us over %zu "
+          "big-plans round %d, %s: period |error| p50 %.1f p99 %.1f max %.1f us over %zu "
           "(T_msg 1000 us), misses %lld; 4096-item plans published %d, validated and dropped "
-          "as repeats %lld; SCHED_FIFO %s; load %.1f\n",
-          r, arrivals ? "with 20 Hz arrivals" : "no arrivals      ", ps.p50_us, ps.p99_us,
-          ps.max_us, ps.samples, static_cast<long long>(sc.deadline_misses), published,
-          static_cast<long long>(dc.plans_duplicate), sc.realtime ? "yes" : "no", load1());
+          "as repeats %lld (%lld on the worker); SCHED_FIFO %s; load %.1f\n",
+          r, names[v], pct(err, 0.5), pct(err, 0.99),
+          err.empty() ? 0.0 : *std::max_element(err.begin(), err.end()), err.size(),
+          static_cast<long long>(sc.deadline_misses), published,
+          static_cast<long long>(dc.plans_duplicate), static_cast<long long>(dc.plans_offloaded),
+          sc.realtime ? "yes" : "no", load1());
+      pooled[v].insert(pooled[v].end(), err.begin(), err.end());
     }
+  }
+  const double p99_none = pct(pooled[kNone], 0.99);
+  for (const Variant v : {kNone, kWorker, kInline}) {
+    std::printf(
+        "big-plans, %d rounds pooled, %s: period |error| p50 %.1f p99 %.1f us; p99 / no "
+        "arrivals' %.2f\n",
+        rounds, names[v], pct(pooled[v], 0.5), pct(pooled[v], 0.99),
+        p99_none > 0 ? pct(pooled[v], 0.99) / p99_none : 0.0);
   }
 }
 
+// What validating a plan costs before its first frame (decode, validate, encode, on the sending
+// thread up to plan_inline_bytes, else on the plan worker), and what is never done there (the
+// 16-module prediction, now on the status thread), by plan size.
 void plan_cost_bench() {
   const Layout layout = Layout::raster(4, 4);
   for (int n : {1, 64, 512, 4096}) {

@@ -107,7 +107,8 @@ bool wait_for(const std::function<bool()>& ok, int ms) {
 pinarray::plan_t terms_plan(int n, int64_t id) {
   std::vector<pinarray::plan_item_t> items;
   for (int i = 0; i < n; ++i)
-    items.push_back(testing_pa::item(PA_K_T_RBF, 0, {3000 + 500 * i, 8000 - 300 * i, 90, 70}));
+    items.push_back(
+        testing_pa::item(PA_K_T_RBF, 0, {3000 + 500 * (i % 40), 8000 - 300 * (i % 20), 90, 70}));
   pinarray::plan_t p = testing_pa::plan(items, 0, true, id);
   p.t_msg_s = 0.01;  // 10 ms per frame: the plan takes a while to go out
   return p;
@@ -240,4 +241,74 @@ TEST(Daemon, ModuleStatsFrameReachesLcm) {
     EXPECT_EQ(s.rx_overflows, 0);
   }
   EXPECT_GE(r.d->counters().stats_published, 2);
+}
+
+// Over real LCM: a plan above plan_inline_bytes is validated on the plan worker, and a small plan
+// published right after it (validated on the sending thread, or behind it on the worker while it
+// is still there) is the one left running: the order they came is the order they are taken.
+TEST(Daemon, ABigPlanGoesToTheWorkerAndASmallOneAfterItStillWins) {
+  Running r(41);
+  ASSERT_EQ(r.start(), "");
+  lcm::LCM pub(r.cfg.lcm_url);
+  ASSERT_TRUE(pub.good());
+  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().queue_depth == 0; }, 2000));
+  for (int round = 0; round < 5; ++round) {
+    pinarray::plan_t big = terms_plan(600, 1000 + 2 * round);  // ~20 kB
+    pinarray::plan_t small = terms_plan(1, 1001 + 2 * round);  // ~140 B
+    ASSERT_GT(big.getEncodedSize(), r.cfg.plan_inline_bytes);
+    ASSERT_LT(small.getEncodedSize(), r.cfg.plan_inline_bytes);
+    const int64_t before = r.d->counters().plans_received;
+    pub.publish(r.cfg.prefix + "PLAN", &big);
+    pub.publish(r.cfg.prefix + "PLAN", &small);
+    // Both handled (received, and nothing left on the worker), then the small one is current.
+    ASSERT_TRUE(wait_for(
+        [&] {
+          return r.d->counters().plans_received == before + 2 &&
+                 r.d->scheduler().counters().current_plan_id == small.plan_id;
+        },
+        20000))
+        << "round " << round << ": current plan " << r.d->scheduler().counters().current_plan_id;
+  }
+  const DaemonCounters c = r.d->counters();
+  EXPECT_GE(c.plans_offloaded, 5) << "every big plan went through the worker";
+  EXPECT_EQ(c.plans_rejected, 0);
+}
+
+// A cancel published right after a big plan: the plan is not left running, whether the worker
+// returned it before the cancel was handled (then it was cancelled) or after (then dropped as
+// superseded).
+TEST(Daemon, ACancelAfterABigPlanLeavesNothingRunning) {
+  Running r(43);
+  ASSERT_EQ(r.start(), "");
+  lcm::LCM pub(r.cfg.lcm_url);
+  ASSERT_TRUE(pub.good());
+  ASSERT_TRUE(wait_for([&] { return r.d->scheduler().counters().queue_depth == 0; }, 2000));
+  pinarray::command_t c{};
+  c.version = pinarray::command_t::VERSION;
+  c.layout_hash = static_cast<int32_t>(PA_LAYOUT_HASH);
+  c.command = pinarray::command_t::CANCEL;
+  for (int round = 0; round < 5; ++round) {
+    pinarray::plan_t big = terms_plan(2000, 2000 + round);  // 20 s of frames at 10 ms
+    const int64_t plans = r.d->counters().plans_received;
+    const int64_t cmds = r.d->counters().commands_received;
+    pub.publish(r.cfg.prefix + "PLAN", &big);
+    pub.publish(r.cfg.prefix + "COMMAND", &c);
+    ASSERT_TRUE(wait_for(
+        [&] {
+          const DaemonCounters d = r.d->counters();
+          return d.plans_received == plans + 1 && d.commands_received == cmds + 1;
+        },
+        20000));
+    // The plan was either submitted and then cancelled, or dropped when the worker returned
+    // it; either way the queue empties, long before the plan's 20 s would be out.
+    ASSERT_TRUE(wait_for(
+        [&] {
+          const DaemonCounters d = r.d->counters();
+          const SchedulerCounters s = r.d->scheduler().counters();
+          return d.plans_superseded + s.plans_started == round + 1 && s.queue_depth == 0;
+        },
+        10000))
+        << "round " << round << ": " << r.d->scheduler().counters().queue_depth
+        << " frames still queued";
+  }
 }

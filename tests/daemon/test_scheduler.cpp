@@ -376,7 +376,7 @@ TEST(Scheduler, EventSourceIsHandledOnTheSendingThread) {
     std::lock_guard<std::mutex> lk(mu);
     senders.push_back(std::this_thread::get_id());
   });
-  r.sched.set_event_source(p.r, [&] {
+  r.sched.add_event_source(p.r, [&] {
     char c = 0;
     if (read(p.r, &c, 1) != 1) return false;
     {
@@ -408,7 +408,7 @@ TEST(Scheduler, MessageWhileStreamingKeepsTheDeadlines) {
   ManualClock clock;
   const int64_t T = 10 * kMs;
   Rig r(clock, T, false);
-  r.sched.set_event_source(p.r, [&] {
+  r.sched.add_event_source(p.r, [&] {
     char c = 0;
     if (read(p.r, &c, 1) != 1) return false;
     r.sched.submit_plan(make_plan(2, 3, 100));
@@ -438,7 +438,7 @@ TEST(Scheduler, BrokenEventSourceIsDropped) {
   ManualClock clock;
   Rig r(clock, 2 * kMs, false);
   std::atomic<int> calls{0};
-  r.sched.set_event_source(p.r, [&] {
+  r.sched.add_event_source(p.r, [&] {
     ++calls;
     return false;
   });
