@@ -21,6 +21,7 @@ PKGS=(
   gcc-avr avr-libc binutils-avr avrdude            # Nano firmware
   simavr libsimavr-dev                             # run the real .elf in tests
   can-utils iproute2                               # candump/cansend, ip link for vcan
+  nftables                                         # test: datagram loss for streamed plans
   qemu-system-x86 busybox-static cpio kmod         # the vcan test VM (kernel with CONFIG_CAN)
   python3 python3-venv python3-dev                 # Python tools
   rt-tests stress-ng                               # benchmarks: cyclictest reference, CPU load

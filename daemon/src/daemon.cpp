@@ -1,17 +1,24 @@
 // Daemon wiring: LCM subscriptions -> validation -> scheduler; bus receive -> feedback; status.
 #include "daemon.hpp"
 
-#include <algorithm>  // std::min, std::max
-#include <cmath>      // std::lround
-#include <cstdio>     // std::fprintf
-#include <exception>  // std::exception
-#include <utility>    // std::move
+#include <poll.h>         // pollfd, POLLIN
+#include <sys/eventfd.h>  // eventfd
+#include <unistd.h>       // read, write, close
+
+#include <algorithm>     // std::min, std::max, std::remove_if
+#include <cerrno>        // errno
+#include <cmath>         // std::lround, std::llround
+#include <cstdio>        // std::fprintf
+#include <exception>     // std::exception
+#include <system_error>  // std::system_error
+#include <utility>       // std::move
 
 #include "pinarray/array_state_t.hpp"   // pinarray::array_state_t
 #include "pinarray/feedback_t.hpp"      // pinarray::feedback_t
 #include "pinarray/module_stats_t.hpp"  // pinarray::module_stats_t
 #include "pinarray/plan_t.hpp"          // pinarray::plan_t::DISPLAY_LATCHED
 #include "pinarray/status_t.hpp"        // pinarray::status_t
+#include "pinarray/stream_ack_t.hpp"    // pinarray::stream_ack_t
 #include "plan_validate.hpp"  // plan_from_bytes, command_from_bytes, geometry_frames, kMaxPlanItems
 #include "socketcan_bus.hpp"  // SocketCanBus
 
@@ -23,10 +30,15 @@ constexpr int64_t kStatsKeepaliveNs = 10000000000LL;  // unchanged STATS: publis
 constexpr size_t kPrepJobs = 16;  // plans on their way through the worker at most
 }  // namespace
 
-Daemon::Daemon(Config cfg, Clock& clock) : cfg_(std::move(cfg)), clock_(clock) {}
+Daemon::Daemon(Config cfg, Clock& clock) : cfg_(std::move(cfg)), clock_(clock) {
+  ack_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (ack_fd_ < 0) throw std::system_error(errno, std::generic_category(), "daemon eventfd");
+  held_.reserve(kMaxHeldParts);
+}
 
 Daemon::~Daemon() {
   shutdown();
+  close(ack_fd_);
 }
 
 std::string Daemon::start() {
@@ -242,7 +254,17 @@ void Daemon::accept_plan(PlanResult& r, PlanTrace* trace, Plan* replaced) {
   // A new plan (first_item 0) replaces any stream, open or not (latest wins); with more = true
   // it opens one that the next parts continue.
   std::lock_guard<std::mutex> sl(stream_mu_);
+  if (r.more && ((stream_.open && stream_.plan_id == r.plan.id) || is_closed(r.plan.id))) {
+    // A stream's first part again (the planner missed its receipt): the stream goes on.
+    queue_ack(r.plan.id, stream_.plan_id == r.plan.id ? stream_.items : 0, !held_.empty(),
+              !(stream_.open && stream_.plan_id == r.plan.id));
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.stream_repeats;
+    return;
+  }
+  if (stream_.open && stream_.plan_id != r.plan.id) remember_closed(stream_.plan_id);
   stream_ = Stream{};
+  held_.clear();
   if (r.more) {
     stream_.open = true;
     stream_.plan_id = r.plan.id;
@@ -254,6 +276,7 @@ void Daemon::accept_plan(PlanResult& r, PlanTrace* trace, Plan* replaced) {
     stream_.addressing = r.addressing;
     stream_.t_msg_s = r.t_msg_s;
     stream_.last_part_ns = clock_.mono_ns();
+    queue_ack(r.plan.id, r.items, false, false);
   }
   r.plan.open = r.more;
   {
@@ -276,29 +299,80 @@ void Daemon::handle_part(PlanResult& r) {
   std::lock_guard<std::mutex> sl(stream_mu_);
   const std::string what =
       "part of plan " + std::to_string(r.plan.id) + " at item " + std::to_string(r.first_item);
-  std::string why;
-  if (!stream_.open) {
-    why = what +
-          ": no streamed plan is open (its last part came, it timed out, was replaced, "
-          "cancelled, or its first part was never received)";
-  } else if (r.plan.id != stream_.plan_id) {
-    why = what + ": the open stream is plan " + std::to_string(stream_.plan_id);
-  } else if (r.first_item != stream_.items) {
-    why = what + ": expected item " + std::to_string(stream_.items) +
-          " next (a part missing, "
-          "repeated or out of order)";
-  } else if (r.display != stream_.display || r.rows != stream_.rows || r.cols != stream_.cols ||
-             r.addressing != stream_.addressing || r.t_msg_s != stream_.t_msg_s) {
-    why = what + ": display, rows, cols, addressing or t_msg_s differ from its first part";
-  }
-  if (!why.empty()) {
-    reject(why);
+  if (!stream_.open || r.plan.id != stream_.plan_id) {
+    if (is_closed(r.plan.id) || (r.plan.id == stream_.plan_id && !stream_.open)) {
+      // A repeat for a stream that is over (finished, replaced, timed out, cancelled): the
+      // planner missed the receipt that said so.
+      queue_ack(r.plan.id, r.plan.id == stream_.plan_id ? stream_.items : 0, false, true);
+      std::lock_guard<std::mutex> lk(mu_);
+      ++counters_.stream_repeats;
+      return;
+    }
+    // Never seen its first part (lost?): ask for it. When it comes it replaces the current plan,
+    // as it would have had it not been lost.
+    queue_ack(r.plan.id, 0, true, false);
+    reject(what + (stream_.open ? ": the open stream is plan " + std::to_string(stream_.plan_id)
+                                : std::string(": no streamed plan is open (its first part was "
+                                              "never received?)")));
     return;
   }
+  if (r.display != stream_.display || r.rows != stream_.rows || r.cols != stream_.cols ||
+      r.addressing != stream_.addressing || r.t_msg_s != stream_.t_msg_s) {
+    reject(what + ": display, rows, cols, addressing or t_msg_s differ from its first part");
+    return;
+  }
+  if (r.first_item < stream_.items) {  // sent again (its receipt was lost, or a resend crossed)
+    queue_ack(stream_.plan_id, stream_.items, !held_.empty(), false);
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.stream_repeats;
+    return;
+  }
+  if (r.first_item > stream_.items) {
+    // Ahead of a missing part: held (at most kMaxHeldParts) until the missing one comes.
+    bool have = false;
+    for (const PlanResult& h : held_) have = have || h.first_item == r.first_item;
+    if (!have && held_.size() < kMaxHeldParts) {
+      held_.push_back(std::move(r));
+      std::lock_guard<std::mutex> lk(mu_);
+      ++counters_.stream_parts_held;
+    }
+    stream_.last_part_ns = clock_.mono_ns();  // the planner is there: not a timeout
+    queue_ack(stream_.plan_id, stream_.items, true, false);
+    return;
+  }
+  if (!append_part(r, what)) return;
+  // Then the held parts that now continue it, in order.
+  for (bool more = true; more && stream_.open;) {
+    more = false;
+    for (size_t i = 0; i < held_.size(); ++i) {
+      if (held_[i].first_item != stream_.items) continue;
+      PlanResult h = std::move(held_[i]);
+      held_.erase(held_.begin() + static_cast<std::ptrdiff_t>(i));
+      if (!append_part(h, "held part of plan " + std::to_string(h.plan.id) + " at item " +
+                              std::to_string(h.first_item)))
+        return;
+      more = true;
+      break;
+    }
+  }
+  // Held parts the stream has passed (a resend with another split) are of no use now.
+  held_.erase(std::remove_if(held_.begin(), held_.end(),
+                             [&](const PlanResult& h) { return h.first_item < stream_.items; }),
+              held_.end());
+  if (!stream_.open) {
+    held_.clear();
+    remember_closed(stream_.plan_id);
+  }
+  queue_ack(stream_.plan_id, stream_.items, !held_.empty(), !stream_.open);
+}
+
+bool Daemon::append_part(PlanResult& r, const std::string& what) {
   if (!sched_->append(r.plan.id, r.plan.frames, r.plan.slots, stream_.slots, r.more)) {
     stream_.open = false;
+    remember_closed(stream_.plan_id);
+    queue_ack(stream_.plan_id, stream_.items, false, true);
     reject(what + ": the plan is no longer being sent (cancelled or e-stopped)");
-    return;
+    return false;
   }
   stream_.items += r.items;
   stream_.slots += r.slots;
@@ -311,6 +385,58 @@ void Daemon::handle_part(PlanResult& r) {
   pred_stream_open_ = r.more;
   pred_pending_ = true;
   ++pred_gen_;
+  return true;
+}
+
+void Daemon::remember_closed(int64_t plan_id) {
+  const int64_t now = clock_.mono_ns();
+  for (ClosedStream& c : closed_) {
+    if (c.plan_id == plan_id) {
+      c.t_ns = now;
+      return;
+    }
+  }
+  closed_[closed_next_] = ClosedStream{plan_id, now};
+  closed_next_ = (closed_next_ + 1) % kClosedStreams;
+}
+
+bool Daemon::is_closed(int64_t plan_id) const {
+  // Only for a while: a later plan that reuses the id (a client's request id) is a new plan.
+  const int64_t window = std::max<int64_t>(1000000000LL, std::llround(2e9 * cfg_.stream_timeout_s));
+  const int64_t now = clock_.mono_ns();
+  for (const ClosedStream& c : closed_)
+    if (c.plan_id != 0 && c.plan_id == plan_id && now - c.t_ns < window) return true;
+  return false;
+}
+
+void Daemon::queue_ack(int64_t plan_id, int32_t items, bool gap, bool closed) {
+  StreamAck a{plan_id, items, static_cast<int32_t>(held_.size()), gap, closed};
+  if (!acks_.push(a)) {
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.stream_acks_dropped;  // the status thread is that far behind; the planner's
+    return;                           // own resend timer covers it
+  }
+  const uint64_t one = 1;
+  (void)!write(ack_fd_, &one, sizeof(one));
+}
+
+void Daemon::publish_acks() {
+  uint64_t v = 0;
+  (void)!read(ack_fd_, &v, sizeof(v));
+  StreamAck a;
+  while (acks_.pop(a)) {
+    pinarray::stream_ack_t m;
+    m.utime = clock_.real_ns() / 1000;
+    m.daemon = cfg_.prefix;
+    m.plan_id = a.plan_id;
+    m.items = a.items;
+    m.held = a.held;
+    m.gap = a.gap;
+    m.closed = a.closed;
+    lcm_->publish(cfg_.plan_channel_name() + "_ACK", &m);
+    std::lock_guard<std::mutex> lk(mu_);
+    ++counters_.stream_acks;
+  }
 }
 
 void Daemon::check_stream_timeout() {
@@ -333,6 +459,9 @@ void Daemon::check_stream_timeout() {
   std::fprintf(stderr, "pinarrayd: plan %lld: no part for %.3f s after item %d; stream closed%s\n",
                static_cast<long long>(stream_.plan_id), cfg_.stream_timeout_s, stream_.items,
                appended && !tail.empty() ? " (LATCH sent)" : "");
+  remember_closed(stream_.plan_id);
+  held_.clear();
+  queue_ack(stream_.plan_id, stream_.items, false, true);
   std::lock_guard<std::mutex> lk(mu_);
   ++counters_.streams_timed_out;
   if (appended) pred_frames_.insert(pred_frames_.end(), tail.begin(), tail.end());
@@ -354,7 +483,12 @@ void Daemon::handle_command_bytes(const void* buf, size_t n) {
   if (r.action != CommandAction::Frame) {
     ++cmd_epoch_;  // plans still on the worker came before this: they are dropped when back
     std::lock_guard<std::mutex> sl(stream_mu_);
-    stream_.open = false;  // nothing to append to after a cancel or an e-stop
+    if (stream_.open) {  // nothing to append to after a cancel or an e-stop
+      stream_.open = false;
+      held_.clear();
+      remember_closed(stream_.plan_id);
+      queue_ack(stream_.plan_id, stream_.items, false, true);
+    }
   }
   switch (r.action) {
     case CommandAction::Estop:
@@ -603,11 +737,13 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
       const int64_t until =
           std::max<int64_t>(now + 1000000, std::min<int64_t>(next, now + 20000000));
       if (lcm_on_sender_) {
-        status_waiter_->wait(until, nullptr, 0);
+        pollfd p{ack_fd_, POLLIN, 0};  // a stream receipt to publish
+        status_waiter_->wait(until, &p, 1);
       } else {
         lcm_->handleTimeout(static_cast<int>((until - now) / 1000000));
       }
     }
+    publish_acks();
     if (stall_request && cfg_.test_hooks) sched_->set_stall(stall_request->load() != 0);
     const int64_t now = clock_.mono_ns();
     notifier_.watchdog(sched_->progress(), now);
@@ -630,6 +766,7 @@ void Daemon::run(const std::atomic<bool>& stop, const std::atomic<int>* stall_re
     }
   }
   shutdown();
+  publish_acks();
   publish_status();        // the final counters
   status_waiter_.reset();  // this thread waits no more (a manual clock stops counting it)
 }

@@ -9,20 +9,20 @@
 #include <thread>      // std::thread
 #include <vector>      // std::vector
 
-#include <lcm/lcm-cpp.hpp>  // lcm::LCM, lcm::ReceiveBuffer
+#include <boost/lockfree/spsc_queue.hpp>  // boost::lockfree::spsc_queue
+#include <lcm/lcm-cpp.hpp>                // lcm::LCM, lcm::ReceiveBuffer
 
 #include "bus.hpp"                 // Bus
 #include "clock.hpp"               // Clock, Waiter, system_clock
 #include "config.hpp"              // Config
 #include "notify.hpp"              // Notifier
 #include "plan_prep.hpp"           // PlanPrep, PrepJob
+#include "plan_validate.hpp"       // PlanResult
 #include "pinarray/module_core.h"  // pa_core (the prediction's shadow modules)
 #include "scheduler.hpp"           // Scheduler
 #include "sim_bus.hpp"             // SimBus
 
 namespace pinarrayd {
-
-struct PlanResult;  // plan_validate.hpp
 
 struct DaemonCounters {
   int64_t plans_received = 0;
@@ -36,8 +36,12 @@ struct DaemonCounters {
   int64_t last_plan_first_frame_utime = 0;
   int64_t stream_parts = 0;       // parts appended to a streamed plan (first_item > 0)
   int64_t streams_timed_out = 0;  // streams closed after stream_timeout without their last part
-  int64_t plans_offloaded = 0;    // validated on the plan worker (above plan_inline_bytes)
-  int64_t plans_superseded = 0;   // validated on the worker after a newer cancel or e-stop: dropped
+  int64_t stream_repeats = 0;     // stream parts that came again (ignored, receipt re-sent)
+  int64_t stream_parts_held = 0;  // parts that came ahead of a missing one (held until it came)
+  int64_t stream_acks = 0;        // stream_ack_t published
+  int64_t stream_acks_dropped = 0;
+  int64_t plans_offloaded = 0;   // validated on the plan worker (above plan_inline_bytes)
+  int64_t plans_superseded = 0;  // validated on the worker after a newer cancel or e-stop: dropped
   std::string last_reject_reason;
 };
 
@@ -101,6 +105,16 @@ class Daemon {
   void handle_part(PlanResult& r);
   // Close a stream whose next part is overdue (status thread).
   void check_stream_timeout();
+  // Append an in-order part to the stream (stream_mu_ held); false (rejected) when the plan is
+  // no longer being sent.
+  bool append_part(PlanResult& r, const std::string& what);
+  // Streams recently closed or replaced: a part of one that comes again is a repeat.
+  void remember_closed(int64_t plan_id);
+  bool is_closed(int64_t plan_id) const;
+  // A receipt for the planner (stream_ack_t): queued by the LCM-handling thread or the status
+  // thread, published by the status thread (no LCM publish on the sending thread).
+  void queue_ack(int64_t plan_id, int32_t items, bool gap, bool closed);
+  void publish_acks();
   void on_plan(const lcm::ReceiveBuffer* rb, const std::string& chan);
   void on_command(const lcm::ReceiveBuffer* rb, const std::string& chan);
   void reject(const std::string& reason);
@@ -165,6 +179,25 @@ class Daemon {
   };
   std::mutex stream_mu_;
   Stream stream_;
+  // Parts of the open stream that came ahead of a missing one, until it comes (stream_mu_).
+  static constexpr size_t kMaxHeldParts = 8;
+  std::vector<PlanResult> held_;
+  struct ClosedStream {
+    int64_t plan_id = 0;
+    int64_t t_ns = 0;  // when it was closed
+  };
+  static constexpr size_t kClosedStreams = 8;
+  ClosedStream closed_[kClosedStreams];
+  size_t closed_next_ = 0;
+  struct StreamAck {
+    int64_t plan_id = 0;
+    int32_t items = 0, held = 0;
+    bool gap = false, closed = false;
+  };
+  // Receipts to publish, one producer at a time (the LCM-handling thread, or the status thread
+  // under stream_mu_); the status thread publishes them when ack_fd_ is readable.
+  boost::lockfree::spsc_queue<StreamAck> acks_{256};
+  int ack_fd_ = -1;
   // The newest accepted plan with a shared start: (plan_id, start_utime). Senders repeat such a
   // plan to reach every daemon over lossy multicast; a repeat must not restart it.
   int64_t shared_plan_id_ = 0, shared_plan_start_ = 0;

@@ -97,7 +97,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "pinarray-plan: LCM not available (%s)\n", lcm_url.c_str());
       return 1;
     }
-    pp::PlanService svc(lcm);
+    lcm::LCM acks(lcm_url);  // the daemons' stream receipts (lcm's handler runs the planner)
+    pp::PlanService svc(lcm, pp::kPlanChannel, pp::kShapeChannel, acks.good() ? &acks : nullptr);
     std::signal(SIGINT, [](int) { g_stop = true; });
     std::signal(SIGTERM, [](int) { g_stop = true; });
     std::fprintf(stderr, "pinarray-plan: serving %s -> %s\n", pp::kShapeChannel, pp::kPlanChannel);
@@ -168,7 +169,8 @@ int main(int argc, char** argv) {
       if (!stream_lcm->good()) throw std::runtime_error("LCM not available");
       streamer = std::make_unique<pp::PlanStreamer>(
           *stream_lcm, pp::kPlanChannel, plan_id, display,
-          std::string("pinarray-plan ") + pp::method_name(methods[0]), shape.rows, shape.cols);
+          std::string("pinarray-plan ") + pp::method_name(methods[0]), shape.rows, shape.cols,
+          stream_lcm.get());  // not handled elsewhere: the streamer reads receipts on it
       plans.push_back(pp::plan_and_stream(shape, methods[0], o, *streamer));
     } else {
       for (pp::Method m : methods) plans.push_back(pp::plan(shape, m, o));
@@ -202,9 +204,14 @@ int main(int argc, char** argv) {
   }
 
   if (send && streamer) {
-    std::fprintf(stderr, "pinarray-plan: streamed plan %lld (%d frames in %d parts) on %s\n",
+    std::fprintf(stderr,
+                 "pinarray-plan: streamed plan %lld (%d frames in %d parts, %d sent again) on %s; "
+                 "%s\n",
                  static_cast<long long>(plan_id), streamer->frames(), streamer->parts(),
-                 pp::kPlanChannel);
+                 streamer->resends(), pp::kPlanChannel,
+                 streamer->confirmed() ? "every daemon that answered has all of it"
+                                       : "no daemon acknowledged it (none running on this "
+                                         "LCM URL, or an older pinarrayd)");
   } else if (send) {
     try {
       const pinarray::plan_t msg =

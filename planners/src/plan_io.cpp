@@ -2,7 +2,10 @@
 // planner service.
 #include "pinarray/planners/plan_io.hpp"
 
-#include <chrono>     // std::chrono::system_clock
+#include <poll.h>  // ppoll, pollfd, POLLIN
+
+#include <algorithm>  // std::max, std::min
+#include <chrono>     // std::chrono::system_clock, steady_clock
 #include <cstdio>     // std::fprintf
 #include <stdexcept>  // std::invalid_argument, std::logic_error
 #include <utility>    // std::move
@@ -61,11 +64,17 @@ pinarray::plan_t to_lcm(const Plan& p, int64_t plan_id, int8_t display, const st
 }
 
 PlanStreamer::PlanStreamer(lcm::LCM& lcm, std::string channel, int64_t plan_id, int8_t display,
-                           std::string source, int rows, int cols)
+                           std::string source, int rows, int cols, lcm::LCM* acks)
     : lcm_(lcm),
       channel_(std::move(channel)),
-      pending_(header(plan_id, display, source, rows, cols, false)) {
+      pending_(header(plan_id, display, source, rows, cols, false)),
+      acks_(acks) {
   pending_.items.reserve(64);
+  if (acks_) {
+    ack_sub_ = acks_->subscribe(channel_ + "_ACK", &PlanStreamer::on_ack, this);
+    run_acks_ = true;
+    ack_thread_ = std::thread([this] { ack_loop(); });
+  }
 }
 
 PlanStreamer::~PlanStreamer() {
@@ -73,17 +82,50 @@ PlanStreamer::~PlanStreamer() {
     pending_.items.clear();  // frames of a failed plan: not sent
     publish(false);
   }
+  if (acks_) {
+    run_acks_ = false;
+    ack_thread_.join();
+    acks_->unsubscribe(ack_sub_);
+  }
 }
 
 void PlanStreamer::frame(const pa_msg& m) {
   if (finished_) throw std::logic_error("PlanStreamer: frame after finish");
   pending_.items.push_back(to_item(m));
-  if (parts_ == 0 || std::chrono::steady_clock::now() - last_ >= kStreamPartInterval) publish(true);
+  if (parts_ == 0 || steady::now() - last_ >= kStreamPartInterval) publish(true);
 }
 
 void PlanStreamer::finish() {
   if (finished_) return;
   publish(false);
+  if (!acks_) {
+    confirmed_ = true;
+    return;
+  }
+  // Until every daemon that answered has the whole stream (the receipts thread resends). No
+  // answer at all: the first part may be what was lost; nobody listening costs kFinishWait.
+  const auto until = steady::now() + kFinishWait;
+  for (;;) {
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      if (all_closed_locked()) break;
+    }
+    if (steady::now() >= until) break;
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  std::lock_guard<std::mutex> lk(mu_);
+  confirmed_ = all_closed_locked();
+}
+
+int PlanStreamer::resends() const {
+  std::lock_guard<std::mutex> lk(mu_);
+  return resends_;
+}
+
+void PlanStreamer::send(const pinarray::plan_t& part) {
+  if (lcm_.publish(channel_, &part) != 0)  // lcm_publish is thread-safe
+    std::fprintf(stderr, "pinarray-plan: LCM publish of plan %lld part at item %d failed\n",
+                 static_cast<long long>(part.plan_id), part.first_item);
 }
 
 void PlanStreamer::publish(bool more) {
@@ -91,16 +133,79 @@ void PlanStreamer::publish(bool more) {
   pending_.first_item = first_;
   pending_.more = more;
   pending_.num_items = static_cast<int32_t>(pending_.items.size());
-  if (lcm_.publish(channel_, &pending_) != 0)
-    std::fprintf(stderr, "pinarray-plan: LCM publish of plan %lld part %d failed\n",
-                 static_cast<long long>(pending_.plan_id), parts_);
-  last_ = std::chrono::steady_clock::now();
   last_utime_ = pending_.utime;  // before the publish: the daemon may send before it returns
+  if (acks_) {
+    // Kept before it goes: its receipt may come back before publish returns.
+    std::lock_guard<std::mutex> lk(mu_);
+    sent_.push_back(Sent{pending_, steady::now(), kResendAfter});
+  }
+  send(pending_);
+  last_ = steady::now();
   if (parts_ == 0) first_utime_ = last_utime_;
   ++parts_;
   first_ += pending_.num_items;
   pending_.items.clear();
   if (!more) finished_ = true;
+}
+
+void PlanStreamer::ack_loop() {
+  const int fd = acks_->getFileno();
+  while (run_acks_.load()) {
+    // Receipts (on_ack), or a quarter of kResendAfter passed (LCM's own timeout counts in ms).
+    pollfd p{fd, POLLIN, 0};
+    const timespec quarter{0, std::chrono::nanoseconds(kResendAfter).count() / 4};
+    if (ppoll(&p, 1, &quarter, nullptr) > 0) acks_->handle();
+    std::lock_guard<std::mutex> lk(mu_);
+    check_timers_locked(steady::now());
+  }
+}
+
+void PlanStreamer::on_ack(const lcm::ReceiveBuffer*, const std::string&,
+                          const pinarray::stream_ack_t* a) {
+  if (a->plan_id != pending_.plan_id) return;  // fixed at construction: no race
+  std::lock_guard<std::mutex> lk(mu_);
+  Receipt& r = daemons_[a->daemon];
+  r.items = std::max(r.items, a->items);
+  r.closed = r.closed || a->closed;
+  if (a->gap && !a->closed) resend_locked(a->items, steady::now());  // missing: at once
+}
+
+void PlanStreamer::resend_locked(int32_t item, steady::time_point now) {
+  for (Sent& s : sent_) {
+    // The part that starts at item (at the end of the stream: the last, empty part).
+    if (s.part.first_item != item || (s.part.num_items == 0 && s.part.more)) continue;
+    // Several receipts name the same gap (each later part that arrives reports it again): one
+    // resend per back-off.
+    if (now - s.at < s.wait) return;
+    send(s.part);
+    s.at = now;
+    // Three tries kResendAfter apart (a resend lost too costs one more kResendAfter, not a
+    // doubling), then backing off: a daemon that stopped answering is not flooded.
+    if (++s.tries >= 3) s.wait = std::min<std::chrono::microseconds>(s.wait * 2, kMaxWait);
+    ++resends_;
+    return;
+  }
+}
+
+bool PlanStreamer::all_closed_locked() const {
+  if (daemons_.empty()) return false;
+  for (const auto& d : daemons_)
+    if (!d.second.closed) return false;
+  return true;
+}
+
+void PlanStreamer::check_timers_locked(steady::time_point now) {
+  if (sent_.empty() || all_closed_locked()) return;
+  // What some daemon that answered still lacks; nobody answered: the first part.
+  int32_t need = sent_.back().part.first_item + sent_.back().part.num_items;
+  bool missing = daemons_.empty();
+  if (missing) need = 0;
+  for (const auto& d : daemons_) {
+    if (d.second.closed) continue;
+    need = std::min(need, d.second.items);
+    missing = true;
+  }
+  if (missing) resend_locked(need, now);
 }
 
 Plan plan_and_stream(const Shape& shape, Method method, Options o, PlanStreamer& st) {
@@ -155,8 +260,9 @@ Request from_lcm(const pinarray::shape_request_t& r) {
   return q;
 }
 
-PlanService::PlanService(lcm::LCM& lcm, std::string plan_channel, const std::string& shape_channel)
-    : lcm_(lcm), plan_channel_(std::move(plan_channel)) {
+PlanService::PlanService(lcm::LCM& lcm, std::string plan_channel, const std::string& shape_channel,
+                         lcm::LCM* acks)
+    : lcm_(lcm), acks_(acks), plan_channel_(std::move(plan_channel)) {
   sub_ = lcm_.subscribe(shape_channel, &PlanService::on_request, this);
 }
 
@@ -172,9 +278,11 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
     if (streaming_ && streams_frames(q.method)) {
       // Streamed: parts go out from the planner's thread as it plans; a plan that fails
       // midway is closed with an empty last part (its frames sent so far stay valid).
-      PlanStreamer st(lcm_, plan_channel_, q.id, q.display, source, q.shape.rows, q.shape.cols);
+      PlanStreamer st(lcm_, plan_channel_, q.id, q.display, source, q.shape.rows, q.shape.cols,
+                      acks_);
       plan_and_stream(q.shape, q.method, q.options, st);
       last_parts_ = st.parts();
+      last_resends_ = st.resends();
       last_first_utime_ = st.first_publish_utime();
       ++handled_;
       return true;
@@ -191,6 +299,7 @@ bool PlanService::handle(const pinarray::shape_request_t& r) {
   last_first_utime_ = now_us();  // before the publish, as a stream's
   lcm_.publish(plan_channel_, &out);
   last_parts_ = 1;
+  last_resends_ = 0;
   ++handled_;
   return true;
 }

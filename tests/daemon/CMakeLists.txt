@@ -24,6 +24,12 @@ if(TARGET pinarray_planners)
   target_compile_options(test_stream_e2e PRIVATE ${PINARRAY_WARNINGS})
   gtest_discover_tests(test_stream_e2e TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30
                        PROPERTIES LABELS "planners")
+  # Streams with 5 % of datagrams dropped (nftables, in a network namespace of the test's own).
+  add_executable(test_stream_loss test_stream_loss.cpp)
+  target_link_libraries(test_stream_loss PRIVATE pinarrayd_lib pinarray_planners GTest::gtest)
+  target_compile_options(test_stream_loss PRIVATE ${PINARRAY_WARNINGS})
+  gtest_discover_tests(test_stream_loss TEST_PREFIX "daemon." DISCOVERY_TIMEOUT 30
+                       PROPERTIES LABELS "planners")
   # Not a test: request -> first frame on the bus, whole vs streamed (docs/bench/stream.md).
   add_executable(bench_stream bench_stream.cpp)
   target_link_libraries(bench_stream PRIVATE pinarrayd_lib pinarray_planners)

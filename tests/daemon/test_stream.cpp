@@ -23,6 +23,7 @@
 #include "pinarray/command_t.hpp"      // pinarray::command_t
 #include "pinarray/status_t.hpp"       // pinarray::status_t
 #include "plan_validate.hpp"           // validate_plan
+#include "pinarray/stream_ack_t.hpp"   // pinarray::stream_ack_t
 #include "test_helpers.hpp"            // testing_pa::plan, item, bytes, same
 
 using namespace pinarrayd;
@@ -187,11 +188,6 @@ TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
   EXPECT_NE(r.d->counters().last_reject_reason.find("the open stream is plan 21"),
             std::string::npos)
       << r.d->counters().last_reject_reason;
-  r.send(cont(21, 3, 1, true));  // a gap
-  EXPECT_NE(r.d->counters().last_reject_reason.find("expected item 2"), std::string::npos)
-      << r.d->counters().last_reject_reason;
-  r.send(cont(21, 1, 1, true));  // a repeat
-  EXPECT_NE(r.d->counters().last_reject_reason.find("expected item 2"), std::string::npos);
   pinarray::plan_t other_display = cont(21, 2, 1, true);
   other_display.display = pinarray::plan_t::DISPLAY_LATCHED;
   r.send(other_display);
@@ -207,18 +203,84 @@ TEST(Stream, BadPartsAreRejectedAndChangeNothing) {
   r.send(bad_field);
   EXPECT_NE(r.d->counters().last_reject_reason.find("item 2"), std::string::npos)
       << r.d->counters().last_reject_reason;
-  EXPECT_EQ(r.d->counters().plans_rejected, 7);
+  EXPECT_EQ(r.d->counters().plans_rejected, 5);
   EXPECT_EQ(r.d->counters().stream_parts, 0);
   EXPECT_EQ(r.d->scheduler().counters().queue_depth, depth) << "nothing was appended";
   // The right part still continues the stream; after the last part nothing more is taken.
   r.send(cont(21, 2, 1, false));
   EXPECT_EQ(r.d->counters().stream_parts, 1);
-  r.send(cont(21, 3, 1, false));
-  EXPECT_NE(r.d->counters().last_reject_reason.find("no streamed plan is open"), std::string::npos);
-  EXPECT_EQ(r.d->counters().plans_rejected, 8);
+  r.send(cont(21, 3, 1, false));  // after its last part: a repeat at best, never appended
+  EXPECT_EQ(r.d->counters().stream_parts, 1);
+  EXPECT_EQ(r.d->counters().stream_repeats, 1);
+  EXPECT_EQ(r.d->counters().plans_rejected, 5);
   r.advance_ms(200);  // four frames at 20 ms
   EXPECT_TRUE(r.drained());
   expect_frames(r.of_plan(21), whole(terms(3), pinarray::plan_t::DISPLAY_PROGRESSIVE, true));
+}
+
+// A lossy network: a part that comes ahead of a missing one is held until the missing one comes,
+// then both are appended in order; a part or a first part that comes again is ignored (no
+// restart, no reject); every step is acknowledged on <plan channel>_ACK for the planner to
+// resend what is missing.
+TEST(Stream, PartsAheadOfAGapAreHeldAndRepeatsAreIgnoredWithReceipts) {
+  Rig r(5);
+  struct Acks {
+    std::mutex mu;
+    std::vector<pinarray::stream_ack_t> got;
+    void on(const lcm::ReceiveBuffer*, const std::string&, const pinarray::stream_ack_t* a) {
+      std::lock_guard<std::mutex> lk(mu);
+      got.push_back(*a);
+    }
+    size_t size() {
+      std::lock_guard<std::mutex> lk(mu);
+      return got.size();
+    }
+  } acks;
+  lcm::LCM sub(r.cfg.lcm_url);
+  ASSERT_TRUE(sub.good());
+  sub.subscribe(r.cfg.plan_channel_name() + "_ACK", &Acks::on, &acks);
+  std::atomic<bool> done{false};
+  std::thread rx([&] {
+    while (!done) sub.handleTimeout(5);
+  });
+  auto wait_acks = [&](size_t n) { return r.advance_until([&] { return acks.size() >= n; }); };
+  r.send(part(51, 0, terms(2), true));
+  ASSERT_TRUE(wait_acks(1));
+  r.send(part(51, 4, terms(1, 4), true));  // items 2 and 3 lost
+  ASSERT_TRUE(wait_acks(2));
+  EXPECT_EQ(r.d->counters().stream_parts_held, 1);
+  r.send(part(51, 2, terms(2, 2), true));  // the resend: it and the held part go in
+  ASSERT_TRUE(wait_acks(3));
+  r.send(part(51, 2, terms(2, 2), true));  // a second resend that crossed the receipt
+  r.send(part(51, 0, terms(2), true));     // the first part again: not a new plan
+  ASSERT_TRUE(wait_acks(5));
+  r.send(part(51, 5, {}, false));
+  ASSERT_TRUE(wait_acks(6));
+  r.send(part(51, 5, {}, false));  // the last part again, after the stream closed
+  ASSERT_TRUE(wait_acks(7));
+  done = true;
+  rx.join();
+  r.advance_ms(100);
+  EXPECT_TRUE(r.drained());
+  expect_frames(r.of_plan(51), whole(terms(5), pinarray::plan_t::DISPLAY_PROGRESSIVE, true));
+  const DaemonCounters c = r.d->counters();
+  EXPECT_EQ(c.plans_rejected, 0) << c.last_reject_reason;
+  EXPECT_EQ(c.stream_parts, 3);  // 4, held, and 2; the last (empty) part
+  EXPECT_EQ(c.stream_repeats, 3);
+  EXPECT_EQ(r.d->scheduler().counters().plans_started, 1) << "the repeat did not restart it";
+  std::lock_guard<std::mutex> lk(acks.mu);
+  ASSERT_EQ(acks.got.size(), 7u);
+  auto is = [](const pinarray::stream_ack_t& a, int items, bool gap, bool closed, int held) {
+    return a.plan_id == 51 && a.items == items && a.gap == gap && a.closed == closed &&
+           a.held == held && a.daemon == "PINARRAY_";
+  };
+  EXPECT_TRUE(is(acks.got[0], 2, false, false, 0));
+  EXPECT_TRUE(is(acks.got[1], 2, true, false, 1)) << "the gap: the part at item 2 is missing";
+  EXPECT_TRUE(is(acks.got[2], 5, false, false, 0)) << "filled: 2, 3 and the held 4";
+  EXPECT_TRUE(is(acks.got[3], 5, false, false, 0));
+  EXPECT_TRUE(is(acks.got[4], 5, false, false, 0));
+  EXPECT_TRUE(is(acks.got[5], 5, false, true, 0));
+  EXPECT_TRUE(is(acks.got[6], 5, false, true, 0)) << "a repeat after the end: closed";
 }
 
 TEST(Stream, LatchedStreamLatchesOnceAfterTheLastPart) {
@@ -256,15 +318,17 @@ TEST(Stream, StalledStreamIsClosedAfterTheTimeout) {
   EXPECT_TRUE(r.drained());
   // Closed as if the last part had come: LATCH once, then nothing more is taken.
   expect_frames(r.of_plan(41), whole(terms(3), L, false));
-  r.send(part(41, 3, terms(1, 3), false, L, false));
-  EXPECT_EQ(r.d->counters().plans_rejected, 1);
+  r.send(part(41, 3, terms(1, 3), false, L, false));  // too late: taken as a repeat, ignored
+  EXPECT_EQ(r.d->counters().stream_parts, 0);
+  EXPECT_EQ(r.d->counters().stream_repeats, 1);
   EXPECT_EQ(r.d->counters().streams_timed_out, 1);
   // A progressive stream times out too (no frame added), and a new plan replaces a stream.
   r.send(part(42, 0, terms(1), true));
   r.send(part(43, 0, terms(2), true));
-  r.send(part(42, 1, terms(1, 1), false));
-  EXPECT_NE(r.d->counters().last_reject_reason.find("the open stream is plan 43"),
-            std::string::npos);
+  r.send(part(42, 1, terms(1, 1), false));  // 42 was replaced: ignored (its receipt: closed)
+  EXPECT_EQ(r.d->counters().stream_repeats, 2);
+  EXPECT_EQ(r.d->counters().stream_parts, 0);
+  EXPECT_EQ(r.d->counters().plans_rejected, 0) << r.d->counters().last_reject_reason;
   r.advance_ms(290);
   EXPECT_EQ(r.d->counters().streams_timed_out, 1);
   r.advance_ms(20);

@@ -286,7 +286,17 @@ def test_send_streams_a_greedy_plan_in_parts_that_add_up_to_the_report():
     finally:
         stop.set()
         th.join()
-    parts = [p for p in got if p.plan_id == 88]
+    # No daemon answers here, so the streamer resends what no receipt covers (part 0, the last
+    # part): repeats are exact copies, and the parts taken once each add up to the plan.
+    parts, seen = [], {}
+    for p in (p for p in got if p.plan_id == 88):
+        key = (p.first_item, p.more)
+        if key in seen:
+            assert p.encode() == seen[key].encode(), "a resend differs from the part"
+            continue
+        seen[key] = p
+        parts.append(p)
+    parts.sort(key=lambda p: (p.first_item, not p.more))
     assert len(parts) >= 2 and parts[0].first_item == 0 and parts[0].num_items == 1
     assert [p.more for p in parts] == [True] * (len(parts) - 1) + [False]
     first = 0
