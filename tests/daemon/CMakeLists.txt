@@ -57,6 +57,39 @@ add_test(NAME daemon.fuzz_plan_path_asan COMMAND fuzz_plan_path_asan)
 set_tests_properties(daemon.fuzz_plan_path_asan PROPERTIES TIMEOUT 120 LABELS "sanitize"
                      ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
 
+# The whole daemon under ASan/UBSan, soaked at line rate with valid, invalid and garbage messages
+# (soak_daemon.cpp; 60 s in ctest, 10 min by hand: docs/benchmarks.md, *Soak*). UBSan's vptr
+# check is off: it reports lcm-cpp's own dispatch (lcm-cpp-impl.hpp, cb_func) on a subscription
+# that ASan sees as live; every other check is on.
+set(soak_srcs soak_daemon.cpp)
+foreach(s bus clock can_timing sim_bus socketcan_bus scheduler cpu_latency layout plan_validate
+          plan_prep config notify daemon)
+  list(APPEND soak_srcs ${PINARRAYD_SOURCE_DIR}/src/${s}.cpp)
+endforeach()
+foreach(c protocol term_eval term_tables module_core)
+  list(APPEND soak_srcs ${core_dir}/src/${c}.c)
+endforeach()
+add_executable(soak_daemon_asan ${soak_srcs})
+target_include_directories(soak_daemon_asan PRIVATE ${PINARRAYD_SOURCE_DIR}/src ${core_dir}/include
+                           ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(soak_daemon_asan SYSTEM PRIVATE ${PINARRAYD_TOMLPP_INCLUDE}
+                           ${CLI11_INCLUDE} ${BOOST_LOCKFREE_INCLUDE})
+target_link_libraries(soak_daemon_asan PRIVATE pinarray_lcmtypes systemd Threads::Threads
+                      GTest::gtest)
+target_compile_options(soak_daemon_asan PRIVATE -fsanitize=address,undefined -fno-sanitize=vptr -fno-sanitize-recover=all
+                       -fno-omit-frame-pointer -O1)
+target_link_options(soak_daemon_asan PRIVATE -fsanitize=address,undefined)
+# The same soak without the sanitizers: its RSS is the daemon's (ASan's quarantine is not).
+add_executable(soak_daemon soak_daemon.cpp)
+target_link_libraries(soak_daemon PRIVATE pinarrayd_lib)
+target_include_directories(soak_daemon PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(soak_daemon SYSTEM PRIVATE ${CLI11_INCLUDE})
+target_link_libraries(soak_daemon PRIVATE GTest::gtest)
+target_compile_options(soak_daemon PRIVATE ${PINARRAY_WARNINGS})
+add_test(NAME daemon.soak_60s_asan COMMAND soak_daemon_asan --seconds 60)
+set_tests_properties(daemon.soak_60s_asan PROPERTIES TIMEOUT 300 LABELS "sanitize"
+                     ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+
 # READY/WATCHDOG against the real binary.
 add_executable(test_notify test_notify.cpp)
 target_link_libraries(test_notify PRIVATE GTest::gtest_main)
