@@ -1,7 +1,10 @@
 // One pinarrayd per bus driven by one plan (the daemons backend): the paper's delays at scale.
 #include <gtest/gtest.h>  // TEST, EXPECT_*
 
-#include <cmath>  // std::fabs
+#include <unistd.h>  // geteuid
+
+#include <cmath>   // std::fabs
+#include <cstdio>  // std::printf
 
 #include "pinarray/experiments/delay.hpp"  // run_delay_experiment, DelayOptions
 
@@ -63,4 +66,48 @@ TEST(Daemons, LatchSwitchesAll38BusesTogether) {
   EXPECT_LT(std::fabs(l->tau_s), 0.005) << "latched first-to-last " << l->tau_s * 1e3 << " ms";
   EXPECT_EQ(l->late_starts, 0);
   EXPECT_NEAR(s->tau_s, 4.095, 0.05 * 4.095);
+}
+
+// Many Pis, not one: 10 daemons (1,024 modules) over 4 network namespaces joined by a bridge, the
+// plan from a fifth (the planner's), LCM with ttl=1 across the bridge. The broadcast wave stays
+// T/4 and a latched plan switches every namespace's buses at its one LATCH slot. The namespaces
+// share this kernel's clock, so start_utime agrees exactly (docs/bench/sim.md: what NTP, chrony
+// and PTP give between real hosts).
+TEST(Daemons, AcrossFourNetworkNamespacesTheWaveStaysQuarterPeriodAndTheLatchIsOneSlot) {
+  if (geteuid() != 0) GTEST_SKIP() << "needs root: network namespaces, veth, a bridge";
+  DelayOptions w;
+  w.kind = DelayKind::Wave;
+  w.backend = Backend::Daemons;
+  w.hosts = 4;
+  w.methods = {SendMethod::Broadcast};
+  w.n_list = {1024};
+  w.t_msg_s = {0.005};
+  w.windows = 2;
+  const DelayResult rw = run_delay_experiment(w);
+  const DelayPoint* p = find(rw, SendMethod::Broadcast, 1024);
+  ASSERT_NE(p, nullptr);
+  ASSERT_TRUE(p->measured) << p->note;
+  EXPECT_EQ(p->buses, 10);
+  EXPECT_NEAR(p->tau_s, 0.75, 0.016) << "on " << p->buses << " daemons in 4 namespaces";
+  EXPECT_EQ(p->late_starts, 0);
+  std::printf("namespaces: wave tau %.1f ms over %d daemons in 4 namespaces\n", p->tau_s * 1e3,
+              p->buses);
+
+  DelayOptions l;
+  l.kind = DelayKind::Binary;
+  l.backend = Backend::Daemons;
+  l.hosts = 4;
+  l.methods = {SendMethod::Latched};
+  l.n_list = {1024};
+  l.t_msg_s = {0.001};
+  l.cycles = 1;
+  const DelayResult rl = run_delay_experiment(l);
+  const DelayPoint* q = find(rl, SendMethod::Latched, 1024);
+  ASSERT_NE(q, nullptr);
+  ASSERT_TRUE(q->measured) << q->note;
+  EXPECT_EQ(q->buses, 10);
+  EXPECT_LT(std::fabs(q->tau_s), 0.005) << "latched first-to-last " << q->tau_s * 1e3 << " ms";
+  EXPECT_EQ(q->late_starts, 0);
+  std::printf("namespaces: latched first-to-last %.2f ms over %d daemons in 4 namespaces\n",
+              q->tau_s * 1e3, q->buses);
 }

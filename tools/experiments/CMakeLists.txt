@@ -5,7 +5,7 @@ find_package(nlohmann_json 3 REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-set(experiments_src src/ncc.cpp src/delay.cpp src/report_file.cpp src/fleet.cpp
+set(experiments_src src/ncc.cpp src/delay.cpp src/report_file.cpp src/fleet.cpp src/netns_hosts.cpp
                     src/delay_daemons.cpp)
 if(TARGET pinarray_planners)
   list(APPEND experiments_src src/shape_char.cpp)

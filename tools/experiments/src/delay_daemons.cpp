@@ -31,6 +31,7 @@ FleetOptions fleet_options(const DelayOptions& o, int n, double t_msg) {
   f.t_msg_s = t_msg;
   f.pinarrayd = o.pinarrayd;
   f.realtime = o.daemons_realtime;
+  f.hosts = o.hosts;
   return f;
 }
 

@@ -43,6 +43,12 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
   url_ = "udpm://239.255.76.67:" + std::to_string(21000 + getpid() % 20000) +
          "?ttl=0&recv_buf_size=2097152";
   const int buses = (o_.n + o_.max_per_bus - 1) / o_.max_per_bus;
+  if (o_.hosts > 0) {
+    if (o_.hosts > buses) throw std::runtime_error("fleet: more hosts than buses");
+    hosts_ = std::make_unique<NetnsHosts>(o_.hosts);  // this thread is on the planner host now
+    // Namespaces of our own: no other LCM user; ttl=1 so the datagrams cross the bridge.
+    url_ = "udpm://239.255.76.67:7667?ttl=1&recv_buf_size=2097152";
+  }
   status_.resize(static_cast<size_t>(buses));
   have_status_.assign(static_cast<size_t>(buses), false);
   char tmsg[32];
@@ -63,7 +69,15 @@ Fleet::Fleet(const FleetOptions& o) : o_(o) {
                                      "--array-hz",     "0",
                                      "--status-hz",    "5"};
     if (!o_.realtime) args.push_back("--no-realtime");
-    daemons_.push_back(std::make_unique<DaemonProcess>(o_.pinarrayd, args));
+    if (hosts_) {
+      std::vector<std::string> on = hosts_->exec_on(host_of(b));  // ip netns exec <Pi> ...
+      on.push_back(o_.pinarrayd);
+      on.insert(on.end(), args.begin(), args.end());
+      daemons_.push_back(std::make_unique<DaemonProcess>(
+          on[0], std::vector<std::string>(on.begin() + 1, on.end())));
+    } else {
+      daemons_.push_back(std::make_unique<DaemonProcess>(o_.pinarrayd, args));
+    }
   }
   if (o_.realtime) {
     // The measuring side keeps up with realtime daemons: with 38 SCHED_FIFO daemons on two
@@ -131,6 +145,11 @@ int Fleet::stop() {
   int bad = 0;
   for (auto& d : daemons_) bad += d->stop() != 0;
   return bad;
+}
+
+int Fleet::host_of(int bus) const {
+  // In order: the first buses on host 0, and so on (each Pi has its own daemons).
+  return hosts_ ? bus * o_.hosts / static_cast<int>(status_.size()) : 0;
 }
 
 std::pair<int, int> Fleet::place(int m) const {

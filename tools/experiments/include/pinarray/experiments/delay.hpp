@@ -54,6 +54,9 @@ struct DelayOptions {
   Backend backend = Backend::InProcess;
   std::string pinarrayd;         // Daemons: the binary (empty: this build's, else from PATH)
   bool daemons_realtime = true;  // Daemons: SCHED_FIFO in each when permitted
+  // Daemons: 0 on this host's loopback; H > 0 spread over H network namespaces ("Pis", joined by
+  // a bridge; FleetOptions::hosts; root only).
+  int hosts = 0;
 };
 
 struct DelayPoint {

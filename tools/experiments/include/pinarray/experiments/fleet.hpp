@@ -11,10 +11,11 @@
 #include <utility>  // std::pair
 #include <vector>   // std::vector
 
-#include "pinarray/daemon_process.hpp"  // pinarray::DaemonProcess
-#include "pinarray/feedback_t.hpp"      // pinarray::feedback_t
-#include "pinarray/plan_t.hpp"          // pinarray::plan_t
-#include "pinarray/status_t.hpp"        // pinarray::status_t
+#include "pinarray/daemon_process.hpp"           // pinarray::DaemonProcess
+#include "pinarray/experiments/netns_hosts.hpp"  // NetnsHosts
+#include "pinarray/feedback_t.hpp"               // pinarray::feedback_t
+#include "pinarray/plan_t.hpp"                   // pinarray::plan_t
+#include "pinarray/status_t.hpp"                 // pinarray::status_t
 
 namespace pinarray::experiments {
 
@@ -29,6 +30,10 @@ struct FleetOptions {
   bool realtime = true;
   std::string pinarrayd;           // empty: default_pinarrayd()
   std::string channel = "FLEET_";  // prefix: <channel>PLAN shared, <channel>B<k>_ per daemon
+  // 0: every daemon on this host's loopback (LCM ttl=0). H > 0: H network namespaces made by
+  // the fleet stand in for H Pis joined by a switch (NetnsHosts; needs root): the buses are
+  // shared out over them in order, this thread runs in a planner namespace, LCM has ttl=1.
+  int hosts = 0;
   double start_timeout_s = 30;
 };
 
@@ -51,6 +56,8 @@ class Fleet {
   Fleet& operator=(const Fleet&) = delete;
 
   int buses() const { return static_cast<int>(daemons_.size()); }
+  // The host (0-based; 0 without hosts) bus b's daemon runs on.
+  int host_of(int bus) const;
   // Bus (0-based) and node of module m (0-based raster index).
   std::pair<int, int> place(int m) const;
   // FEEDBACK from module m every period_s (a multiple of 10 ms), through its bus's daemon.
@@ -81,6 +88,8 @@ class Fleet {
 
   FleetOptions o_;
   std::string url_;
+  // Destroyed last: after LCM and the daemons have stopped (the namespaces go with it).
+  std::unique_ptr<NetnsHosts> hosts_;
   // This thread SCHED_FIFO while the fleet lives (the measuring side; see the constructor);
   // its scheduling goes back when the fleet is destroyed, also when the constructor throws.
   // Declared before lcm_: LCM's receive thread has ended by then.
