@@ -28,6 +28,12 @@ namespace {
 constexpr int64_t kMaxStartAheadNs = 60000000000LL;   // plan_t.start_utime at most 60 s ahead
 constexpr int64_t kStatsKeepaliveNs = 10000000000LL;  // unchanged STATS: published every 10 s
 constexpr size_t kPrepJobs = 16;  // plans on their way through the worker at most
+
+// "part of plan 5 at item 12", for reject reasons.
+std::string part_name(const char* kind, const PlanResult& r) {
+  return std::string(kind) + " of plan " + std::to_string(r.plan.id) + " at item " +
+         std::to_string(r.first_item);
+}
 }  // namespace
 
 Daemon::Daemon(Config cfg, Clock& clock) : cfg_(std::move(cfg)), clock_(clock) {
@@ -297,8 +303,9 @@ void Daemon::accept_plan(PlanResult& r, PlanTrace* trace, Plan* replaced) {
 
 void Daemon::handle_part(PlanResult& r) {
   std::lock_guard<std::mutex> sl(stream_mu_);
-  const std::string what =
-      "part of plan " + std::to_string(r.plan.id) + " at item " + std::to_string(r.first_item);
+  // The reject reasons name the part; built only when one is rejected (this runs on the sending
+  // thread for every part up to plan_inline_bytes).
+  const auto what = [&r] { return part_name("part", r); };
   if (!stream_.open || r.plan.id != stream_.plan_id) {
     if (is_closed(r.plan.id) || (r.plan.id == stream_.plan_id && !stream_.open)) {
       // A repeat for a stream that is over (finished, replaced, timed out, cancelled): the
@@ -311,14 +318,14 @@ void Daemon::handle_part(PlanResult& r) {
     // Never seen its first part (lost?): ask for it. When it comes it replaces the current plan,
     // as it would have had it not been lost.
     queue_ack(r.plan.id, 0, true, false);
-    reject(what + (stream_.open ? ": the open stream is plan " + std::to_string(stream_.plan_id)
-                                : std::string(": no streamed plan is open (its first part was "
-                                              "never received?)")));
+    reject(what() + (stream_.open ? ": the open stream is plan " + std::to_string(stream_.plan_id)
+                                  : std::string(": no streamed plan is open (its first part was "
+                                                "never received?)")));
     return;
   }
   if (r.display != stream_.display || r.rows != stream_.rows || r.cols != stream_.cols ||
       r.addressing != stream_.addressing || r.t_msg_s != stream_.t_msg_s) {
-    reject(what + ": display, rows, cols, addressing or t_msg_s differ from its first part");
+    reject(what() + ": display, rows, cols, addressing or t_msg_s differ from its first part");
     return;
   }
   if (r.first_item < stream_.items) {  // sent again (its receipt was lost, or a resend crossed)
@@ -340,7 +347,7 @@ void Daemon::handle_part(PlanResult& r) {
     queue_ack(stream_.plan_id, stream_.items, true, false);
     return;
   }
-  if (!append_part(r, what)) return;
+  if (!append_part(r, "part")) return;
   // Then the held parts that now continue it, in order.
   for (bool more = true; more && stream_.open;) {
     more = false;
@@ -348,9 +355,7 @@ void Daemon::handle_part(PlanResult& r) {
       if (held_[i].first_item != stream_.items) continue;
       PlanResult h = std::move(held_[i]);
       held_.erase(held_.begin() + static_cast<std::ptrdiff_t>(i));
-      if (!append_part(h, "held part of plan " + std::to_string(h.plan.id) + " at item " +
-                              std::to_string(h.first_item)))
-        return;
+      if (!append_part(h, "held part")) return;
       more = true;
       break;
     }
@@ -366,12 +371,12 @@ void Daemon::handle_part(PlanResult& r) {
   queue_ack(stream_.plan_id, stream_.items, !held_.empty(), !stream_.open);
 }
 
-bool Daemon::append_part(PlanResult& r, const std::string& what) {
+bool Daemon::append_part(PlanResult& r, const char* kind) {
   if (!sched_->append(r.plan.id, r.plan.frames, r.plan.slots, stream_.slots, r.more)) {
     stream_.open = false;
     remember_closed(stream_.plan_id);
     queue_ack(stream_.plan_id, stream_.items, false, true);
-    reject(what + ": the plan is no longer being sent (cancelled or e-stopped)");
+    reject(part_name(kind, r) + ": the plan is no longer being sent (cancelled or e-stopped)");
     return false;
   }
   stream_.items += r.items;

@@ -107,7 +107,8 @@ class Daemon {
   void check_stream_timeout();
   // Append an in-order part to the stream (stream_mu_ held); false (rejected) when the plan is
   // no longer being sent.
-  bool append_part(PlanResult& r, const std::string& what);
+  // kind names it in a reject reason ("part", "held part").
+  bool append_part(PlanResult& r, const char* kind);
   // Streams recently closed or replaced: a part of one that comes again is a repeat.
   void remember_closed(int64_t plan_id);
   bool is_closed(int64_t plan_id) const;

@@ -34,6 +34,16 @@ PrepJob* next_ready(PlanPrep& p) {
   return nullptr;
 }
 
+// Push once a job is free (the worker returns jobs as it goes): a hang guard of 20 s.
+bool push_when_free(PlanPrep& p, const std::vector<uint8_t>& b, uint64_t tag) {
+  for (int k = 0; k < 2000; ++k) {
+    if (p.push(b.data(), b.size(), tag, 0, 0)) return true;
+    pollfd none{-1, 0, 0};
+    (void)poll(&none, 1, 10);
+  }
+  return false;
+}
+
 struct Rejects {
   std::mutex mu;
   std::vector<std::string> got;
@@ -97,18 +107,10 @@ TEST(PlanPrep, RejectsAreReportedByTheWorkerAndFreeTheirJob) {
   ASSERT_FALSE(why.empty());
   // Ten rejects through a pool of two: each frees its job, so every push finds one.
   for (int i = 0; i < 10; ++i) {
-    bool in = false;
-    for (int k = 0; k < 2000 && !(in = prep.push(junk.data(), junk.size(), 0, 0, 0)); ++k) {
-      pollfd none{-1, 0, 0};
-      (void)poll(&none, 1, 10);  // the worker returns the job
-    }
-    ASSERT_TRUE(in) << "the pool did not refill after a reject";
+    ASSERT_TRUE(push_when_free(prep, junk, 0)) << "the pool did not refill after a reject";
   }
   const std::vector<uint8_t> good = plan_bytes(5, 9);
-  for (int k = 0; k < 2000 && !prep.push(good.data(), good.size(), 7, 0, 0); ++k) {
-    pollfd none{-1, 0, 0};
-    (void)poll(&none, 1, 10);
-  }
+  ASSERT_TRUE(push_when_free(prep, good, 7));
   PrepJob* j = next_ready(prep);
   ASSERT_NE(j, nullptr);
   EXPECT_EQ(j->tag, 7u) << "the rejects never come back as results";
@@ -150,12 +152,7 @@ TEST(PlanPrep, TheReplacedPlanIsFreedByTheWorker) {
   ASSERT_NE(j, nullptr);
   j->retired.frames.resize(5000);  // what the sending thread moves in: the plan it replaced
   prep.recycle(j);
-  bool in = false;
-  for (int k = 0; k < 2000 && !(in = prep.push(b.data(), b.size(), 2, 0, 0)); ++k) {
-    pollfd none{-1, 0, 0};
-    (void)poll(&none, 1, 10);
-  }
-  ASSERT_TRUE(in);
+  ASSERT_TRUE(push_when_free(prep, b, 2));
   PrepJob* again = next_ready(prep);
   ASSERT_EQ(again, j) << "one job: the same one comes round";
   EXPECT_TRUE(again->retired.frames.empty());
